@@ -1,0 +1,1 @@
+"""Base algorithms: one policy/value update each, as pure functions."""

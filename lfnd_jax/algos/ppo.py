@@ -1,0 +1,124 @@
+"""One PPO update on the joint LfND objective: epochs x minibatches of Adam (a `lax.scan`)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from lfnd_jax import distributions as dist
+from lfnd_jax import losses
+from lfnd_jax.networks import Networks, Params
+from lfnd_jax.normalize import RunningStats
+
+
+@struct.dataclass
+class Batch:
+    """Flat on-policy samples [N, ...] with their advantages and value targets."""
+
+    obs: jax.Array
+    raw_action: jax.Array
+    log_prob: jax.Array
+    advantages: jax.Array
+    targets: jax.Array
+
+
+@struct.dataclass
+class DemoBatch:
+    """All demo instances [M, ...] with this iteration's weights."""
+
+    obs: jax.Array
+    actions: jax.Array
+    weights: jax.Array
+
+
+@struct.dataclass
+class PPOHyper:
+    clip_eps: float
+    value_cost: float
+    entropy_cost: float
+    lam: float  # the joint loss's lambda (Eq. 1)
+    normalize_advantage: bool = struct.field(pytree_node=False)
+    num_epochs: int = struct.field(pytree_node=False)
+    num_minibatches: int = struct.field(pytree_node=False)
+    demo_batch_size: int = struct.field(pytree_node=False)
+
+
+def loss_fn(
+    params: Params,
+    networks: Networks,
+    stats: RunningStats,
+    hp: PPOHyper,
+    mb: Batch,
+    demo_mb: Optional[DemoBatch],
+):
+    """l = l_d + lambda * (PPO surrogate - entropy bonus) + value loss.
+
+    The critic is a separate network, so its loss is added unscaled: lambda trades the policy's
+    two objectives off against each other (Eq. 1), not the critic's fit.
+    """
+    loc, scale = networks.dist(params, stats, mb.obs)
+    log_prob = dist.normal_log_prob(mb.raw_action, loc, scale)
+    adv = losses.normalize_advantages(mb.advantages) if hp.normalize_advantage else mb.advantages
+    policy_loss, clip_frac, approx_kl = losses.ppo_clip_loss(log_prob, mb.log_prob, adv, hp.clip_eps)
+    entropy = jnp.mean(dist.entropy(scale))
+    env_loss = policy_loss - hp.entropy_cost * entropy
+    v_loss = losses.value_loss(networks.values(params, stats, mb.obs), mb.targets)
+    if demo_mb is None:
+        demo_loss = jnp.zeros(())
+    else:
+        dloc, dscale = networks.dist(params, stats, demo_mb.obs)
+        demo_loss = losses.bc_loss(dist.log_prob(demo_mb.actions, dloc, dscale), demo_mb.weights)
+    total = losses.joint_loss(demo_loss, env_loss, hp.lam) + hp.value_cost * v_loss
+    metrics = dict(
+        loss_total=total,
+        loss_policy=policy_loss,
+        loss_value=v_loss,
+        loss_entropy=entropy,
+        loss_demo=demo_loss,
+        approx_kl=approx_kl,
+        clip_frac=clip_frac,
+    )
+    return total, metrics
+
+
+def update(
+    params: Params,
+    opt_state: optax.OptState,
+    optimizer: optax.GradientTransformation,
+    networks: Networks,
+    stats: RunningStats,
+    hp: PPOHyper,
+    batch: Batch,
+    demos: Optional[DemoBatch],
+    key: jax.Array,
+):
+    """`num_epochs` passes of shuffled minibatches; each minibatch also draws demo instances.
+
+    Returns (params, opt_state, metrics averaged over all minibatch steps).
+    """
+    n = batch.obs.shape[0]
+    mb_size = n // hp.num_minibatches
+    grad_fn = jax.grad(loss_fn, has_aux=True)
+
+    def sgd_step(carry, xs):
+        params, opt_state = carry
+        mb, demo_idx = xs
+        demo_mb = None if demos is None else jax.tree.map(lambda x: x[demo_idx], demos)
+        grads, metrics = grad_fn(params, networks, stats, hp, mb, demo_mb)
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), metrics
+
+    def epoch(carry, epoch_key):
+        perm_key, demo_key = jax.random.split(epoch_key)
+        perm = jax.random.permutation(perm_key, n)[: mb_size * hp.num_minibatches]
+        minibatches = jax.tree.map(lambda x: x[perm].reshape((hp.num_minibatches, mb_size) + x.shape[1:]), batch)
+        num_demos = 1 if demos is None else demos.obs.shape[0]
+        demo_idx = jax.random.randint(demo_key, (hp.num_minibatches, hp.demo_batch_size), 0, num_demos)
+        return jax.lax.scan(sgd_step, carry, (minibatches, demo_idx))
+
+    (params, opt_state), metrics = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, hp.num_epochs))
+    return params, opt_state, jax.tree.map(jnp.mean, metrics)

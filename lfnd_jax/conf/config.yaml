@@ -1,0 +1,22 @@
+# Top-level config: `python -m lfnd_jax.train [group=choice ...] [key=value ...]`.
+defaults:
+  - config_schema
+  - env: walker2d
+  - algo: ppo
+  - method: rl
+  - size: auto
+  - _self_
+
+seed: 0
+num_timesteps: null   # null: the size preset's budget, else the env's
+demos: null           # a shipped set's name or a .npz path; null: the env's shipped set
+run_dir: null         # null: Hydra's run directory below
+
+hydra:
+  run:
+    dir: runs/${env.name}_${method.name}_${algo.name}_seed${seed}_${now:%Y%m%d-%H%M%S}
+  sweep:
+    dir: runs/multirun_${now:%Y%m%d-%H%M%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

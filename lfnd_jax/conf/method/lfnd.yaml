@@ -1,0 +1,6 @@
+# LfND (the paper's method): loss = l_d + lam * l_e with per-instance weights (Eqs. 1, 5-7).
+name: lfnd
+weighting: linear      # one_zero | linear | log
+delta: 10.0            # linear form: w = max((Q - V) / delta, 0)
+lam: 1.0
+demo_batch_size: 1024

@@ -1,0 +1,2 @@
+# Plain RL with the base algorithm: no demonstrations.
+name: rl

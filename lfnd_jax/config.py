@@ -1,0 +1,245 @@
+"""Structured configuration: the dataclasses Hydra composes, presets, resolution and validation.
+
+The same `TrainConfig` drives the CLI (`python -m lfnd_jax.train`) and `make_train_fn`:
+`compose_config([...overrides])` builds it from `lfnd_jax/conf/` exactly as the CLI does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, List, Optional
+
+from omegaconf import DictConfig, OmegaConf
+
+CONF_DIR = Path(__file__).parent / "conf"
+
+ENV_NAMES = ("halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum", "walker2d")
+BACKENDS = ("mjx", "generalized", "positional", "spring")
+ALGO_NAMES = ("ppo",)
+METHOD_NAMES = ("rl", "lfnd", "lfnd_now")
+DEMO_METHODS = ("lfnd", "lfnd_now")
+WEIGHTINGS = ("one_zero", "linear", "log", "uniform")
+SIZE_NAMES = ("auto", "tiny", "cpu", "gpu")
+
+
+class ConfigError(ValueError):
+    """A user-facing configuration problem; the CLI prints its message without a traceback."""
+
+
+@dataclass
+class EnvConfig:
+    """The environment and its per-env PPO hyperparameters (`conf/env/*.yaml`)."""
+
+    name: str = "walker2d"
+    backend: str = "mjx"
+    episode_length: int = 1000
+    action_repeat: int = 1
+    num_timesteps: float = 5e7  # full-scale (GPU) budget; `size` presets override it
+    reward_scaling: float = 1.0
+    discounting: float = 0.97
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-3
+    unroll_length: int = 20
+    num_updates_per_batch: int = 8  # SGD epochs over each batch
+
+
+@dataclass
+class AlgoConfig:
+    """The base RL algorithm (`conf/algo/*.yaml`)."""
+
+    name: str = "ppo"
+    clip_eps: float = 0.2  # the paper's PPO epsilon (Eq. 4)
+    gae_lambda: float = 0.95
+    value_cost: float = 0.5
+    normalize_advantage: bool = True
+    max_grad_norm: Optional[float] = None
+
+
+@dataclass
+class MethodConfig:
+    """How demonstrations enter training (`conf/method/*.yaml`)."""
+
+    name: str = "rl"
+    weighting: str = "linear"  # one_zero | linear | log | uniform (Eqs. 5-7)
+    delta: float = 10.0  # the linear form's delta (Eq. 6)
+    lam: float = 1.0  # the trade-off lambda of Eq. 1: loss = l_d + lam * l_e
+    demo_batch_size: int = 1024  # demo instances drawn alongside each env minibatch
+
+
+@dataclass
+class SizeConfig:
+    """Scale preset (`conf/size/*.yaml`). `auto` leaves every field None and takes `cpu` or `gpu`."""
+
+    name: str = "auto"
+    num_envs: Optional[int] = None
+    batch_size: Optional[int] = None  # sequences of `unroll_length` per minibatch (brax's meaning)
+    num_minibatches: Optional[int] = None
+    num_evals: Optional[int] = None
+    num_eval_envs: Optional[int] = None
+    num_timesteps: Optional[float] = None  # None: the env's budget
+    episode_length: Optional[int] = None  # None: the env's
+    unroll_length: Optional[int] = None  # None: the env's
+    policy_hidden_sizes: Optional[List[int]] = None
+    value_hidden_sizes: Optional[List[int]] = None
+
+
+@dataclass
+class TrainConfig:
+    """Everything one training run needs (`conf/config.yaml`)."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    method: MethodConfig = field(default_factory=MethodConfig)
+    size: SizeConfig = field(default_factory=SizeConfig)
+    seed: int = 0
+    num_timesteps: Optional[float] = None  # overrides the size preset and the env
+    demos: Optional[str] = None  # a shipped set's name or a .npz path; None: the env's shipped set
+    run_dir: Optional[str] = None  # None: Hydra's run directory (CLI) / no files (library)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Derived sizes of one run, fixed at trace time."""
+
+    num_envs: int
+    batch_size: int
+    num_minibatches: int
+    unroll_length: int
+    num_unrolls: int  # sequential unrolls per iteration
+    env_steps_per_iter: int
+    iters_per_eval: int
+    num_evals: int
+    num_iterations: int
+    episode_length: int
+    num_eval_envs: int
+    policy_hidden_sizes: tuple
+    value_hidden_sizes: tuple
+
+
+def register_configs() -> None:
+    """Register the schemas with Hydra's ConfigStore (idempotent)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="config_schema", node=TrainConfig)
+
+
+def compose_config(overrides: Optional[list] = None) -> DictConfig:
+    """Compose `conf/config.yaml` with CLI-style overrides, exactly as `python -m lfnd_jax.train`."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    register_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides or []))
+
+
+def to_train_config(cfg: Any) -> TrainConfig:
+    """Accept a `TrainConfig`, a Hydra `DictConfig` or a plain dict; return a `TrainConfig`."""
+    if isinstance(cfg, TrainConfig):
+        return cfg
+    if isinstance(cfg, dict):
+        cfg = OmegaConf.create(cfg)
+    schema = OmegaConf.structured(TrainConfig)
+    keep = {k: cfg[k] for k in cfg if k != "hydra"}
+    return OmegaConf.to_object(OmegaConf.merge(schema, keep))
+
+
+def resolve_size(cfg: TrainConfig, backend: Optional[str] = None) -> tuple[TrainConfig, str]:
+    """Replace `size=auto` by the `cpu` or `gpu` preset for the device found.
+
+    Fields set explicitly (non-None) on an `auto` size win over the preset. Returns the new
+    config and a sentence saying what was chosen.
+    """
+    if cfg.size.name != "auto":
+        return cfg, f"size={cfg.size.name}"
+    if backend is None:
+        import jax
+
+        backend = jax.default_backend()
+    chosen = "cpu" if backend == "cpu" else "gpu"
+    preset = OmegaConf.to_object(
+        OmegaConf.merge(OmegaConf.structured(SizeConfig), OmegaConf.load(CONF_DIR / "size" / f"{chosen}.yaml"))
+    )
+    merged = {
+        f.name: getattr(cfg.size, f.name) if getattr(cfg.size, f.name) is not None else getattr(preset, f.name)
+        for f in dataclasses.fields(SizeConfig)
+    }
+    merged["name"] = chosen
+    why = "no accelerator found" if chosen == "cpu" else f"{backend} device found"
+    return dataclasses.replace(cfg, size=SizeConfig(**merged)), f"size=auto -> {chosen} ({why})"
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def _one_of(value: str, valid: tuple, option: str) -> None:
+    _require(value in valid, f"unknown {option} '{value}'; valid: {', '.join(valid)}")
+
+
+def validate(cfg: TrainConfig) -> None:
+    """Check names and numbers before anything compiles; raise `ConfigError` naming the option."""
+    _one_of(cfg.env.name, ENV_NAMES, "env")
+    _one_of(cfg.env.backend, BACKENDS, "env.backend")
+    _one_of(cfg.algo.name, ALGO_NAMES, "algo")
+    _one_of(cfg.method.name, METHOD_NAMES, "method")
+    _one_of(cfg.method.weighting, WEIGHTINGS, "method.weighting")
+    _one_of(cfg.size.name, SIZE_NAMES, "size")
+    m, e, a = cfg.method, cfg.env, cfg.algo
+    _require(m.delta > 0, f"method.delta must be > 0, got {m.delta}")
+    _require(m.lam >= 0, f"method.lam must be >= 0, got {m.lam}")
+    _require(m.demo_batch_size > 0, f"method.demo_batch_size must be > 0, got {m.demo_batch_size}")
+    _require(0 < e.discounting <= 1, f"env.discounting must be in (0, 1], got {e.discounting}")
+    _require(e.reward_scaling > 0, f"env.reward_scaling must be > 0, got {e.reward_scaling}")
+    _require(e.learning_rate > 0, f"env.learning_rate must be > 0, got {e.learning_rate}")
+    _require(e.action_repeat >= 1, f"env.action_repeat must be >= 1, got {e.action_repeat}")
+    _require(e.num_updates_per_batch >= 1, f"env.num_updates_per_batch must be >= 1, got {e.num_updates_per_batch}")
+    _require(a.clip_eps > 0, f"algo.clip_eps must be > 0, got {a.clip_eps}")
+    _require(0 <= a.gae_lambda <= 1, f"algo.gae_lambda must be in [0, 1], got {a.gae_lambda}")
+    if cfg.num_timesteps is not None:
+        _require(cfg.num_timesteps > 0, f"num_timesteps must be > 0, got {cfg.num_timesteps}")
+
+
+def schedule(cfg: TrainConfig) -> Schedule:
+    """Derive the run's static sizes (brax's PPO layout) from a size-resolved config."""
+    validate(cfg)
+    s, e = cfg.size, cfg.env
+    _require(s.name != "auto", "size=auto must be resolved first (lfnd_jax.config.resolve_size)")
+    for name in ("num_envs", "batch_size", "num_minibatches", "num_evals", "num_eval_envs"):
+        value = getattr(s, name)
+        _require(value is not None and value >= 1, f"size.{name} must be >= 1, got {value}")
+    unroll = s.unroll_length or e.unroll_length
+    episode_length = s.episode_length or e.episode_length
+    _require(unroll >= 1, f"unroll_length must be >= 1, got {unroll}")
+    _require(episode_length >= 1, f"episode_length must be >= 1, got {episode_length}")
+    sequences = s.batch_size * s.num_minibatches
+    _require(
+        sequences % s.num_envs == 0,
+        f"size.num_envs ({s.num_envs}) must divide size.batch_size * size.num_minibatches ({sequences})",
+    )
+    num_unrolls = sequences // s.num_envs
+    steps_per_iter = sequences * unroll * e.action_repeat
+    budget = cfg.num_timesteps or s.num_timesteps or e.num_timesteps
+    iterations = max(1, math.ceil(budget / steps_per_iter))
+    num_evals = min(s.num_evals, iterations)
+    iters_per_eval = math.ceil(iterations / num_evals)
+    return Schedule(
+        num_envs=s.num_envs,
+        batch_size=s.batch_size,
+        num_minibatches=s.num_minibatches,
+        unroll_length=unroll,
+        num_unrolls=num_unrolls,
+        env_steps_per_iter=steps_per_iter,
+        iters_per_eval=iters_per_eval,
+        num_evals=num_evals,
+        num_iterations=iters_per_eval * num_evals,
+        episode_length=episode_length,
+        num_eval_envs=s.num_eval_envs,
+        policy_hidden_sizes=tuple(s.policy_hidden_sizes or (32, 32, 32, 32)),
+        value_hidden_sizes=tuple(s.value_hidden_sizes or (256, 256, 256, 256, 256)),
+    )

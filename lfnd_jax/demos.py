@@ -1,0 +1,249 @@
+"""Demonstration sets: the `Demonstrations` pytree, `.npz` load/save with validation, returns-to-go.
+
+File format (DESIGN.md §7), one `.npz` per set: `observations [N,T,obs]`, `actions [N,T,act]`
+in [-1, 1], `rewards [N,T]`, `lengths [N]`, `noisy [N]` (ground truth, for reporting only) and
+`meta` (a JSON string: env, backend, sizes, provenance).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional, Sequence, Union
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from lfnd_jax.config import ENV_NAMES, ConfigError
+
+DATA_DIR = Path(__file__).parent / "data" / "demos"
+REQUIRED = ("observations", "actions", "rewards", "lengths")
+
+
+class DemoError(ConfigError):
+    """A demonstration set that cannot be used; the message names the source and the field."""
+
+
+@struct.dataclass
+class Demonstrations:
+    """N padded trajectories; steps at t >= lengths[i] are padding and never used."""
+
+    observations: np.ndarray  # [N, T, obs] float32
+    actions: np.ndarray  # [N, T, act] float32, in [-1, 1]
+    rewards: np.ndarray  # [N, T] float32 (raw env reward)
+    lengths: np.ndarray  # [N] int32
+    noisy: Optional[np.ndarray] = None  # [N] bool: from the immature/noisy source (reporting only)
+    meta: dict = struct.field(pytree_node=False, default_factory=dict)
+
+    @property
+    def num_trajectories(self) -> int:
+        return int(self.lengths.shape[0])
+
+    def returns(self) -> np.ndarray:
+        """Undiscounted return of each trajectory."""
+        mask = np.arange(self.rewards.shape[1])[None, :] < self.lengths[:, None]
+        return (np.asarray(self.rewards) * mask).sum(axis=1)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        observations: Union[np.ndarray, Sequence[np.ndarray]],
+        actions: Union[np.ndarray, Sequence[np.ndarray]],
+        rewards: Union[np.ndarray, Sequence[np.ndarray]],
+        lengths: Optional[Sequence[int]] = None,
+        noisy: Optional[Sequence[bool]] = None,
+        meta: Optional[dict] = None,
+        source: str = "from_arrays",
+    ) -> "Demonstrations":
+        """Build a set from padded arrays [N,T,...] or from lists of per-trajectory arrays [T_i,...]."""
+        if isinstance(observations, (list, tuple)):
+            lengths = [len(o) for o in observations] if lengths is None else lengths
+            observations, actions, rewards = (_pad(x) for x in (observations, actions, rewards))
+        observations, actions, rewards = (np.asarray(x, np.float32) for x in (observations, actions, rewards))
+        if lengths is None and observations.ndim == 3:
+            lengths = [observations.shape[1]] * observations.shape[0]
+        demos = cls(
+            observations=observations,
+            actions=actions,
+            rewards=rewards,
+            lengths=np.asarray(lengths, np.int32),
+            noisy=None if noisy is None else np.asarray(noisy, bool),
+            meta=dict(meta or {}),
+        )
+        check(demos, source)
+        return demos
+
+
+def _pad(trajectories: Sequence[np.ndarray]) -> np.ndarray:
+    arrays = [np.asarray(t, np.float32) for t in trajectories]
+    out = np.zeros((len(arrays), max(len(a) for a in arrays)) + arrays[0].shape[1:], np.float32)
+    for i, a in enumerate(arrays):
+        out[i, : len(a)] = a
+    return out
+
+
+def returns_to_go(rewards: jax.Array, lengths: jax.Array, gamma: float) -> jax.Array:
+    """Q_sigma(s_j, a*_j) = sum_{k=j}^{n-1} gamma^(k-j) r_k for every step j < n (Eq. 5's Q).
+
+    The paper's sum has `r_j` inside; it means `r_k`. Padding steps (j >= n) get 0.
+    """
+    rewards = jnp.asarray(rewards, jnp.float32)
+    mask = jnp.arange(rewards.shape[1])[None, :] < jnp.asarray(lengths)[:, None]
+    rewards = rewards * mask
+
+    def body(acc, r):
+        acc = r + gamma * acc
+        return acc, acc
+
+    _, rtg = jax.lax.scan(body, jnp.zeros(rewards.shape[0]), rewards.T, reverse=True)
+    return rtg.T * mask
+
+
+@struct.dataclass
+class DemoInstances:
+    """The valid (s_j, a*_j) instances of a set, flattened, with their Q and trajectory index."""
+
+    observations: jax.Array  # [M, obs]
+    actions: jax.Array  # [M, act]
+    q: jax.Array  # [M] discounted return-to-go, raw reward units
+    traj_index: np.ndarray = struct.field(pytree_node=False)  # [M] host constant
+    noisy: Optional[np.ndarray] = struct.field(pytree_node=False, default=None)  # [N]
+    num_trajectories: int = struct.field(pytree_node=False, default=0)
+
+
+def instances(demos: Demonstrations, gamma: float) -> DemoInstances:
+    """Flatten a set into its valid instances and precompute Q once for discount `gamma`."""
+    q = np.asarray(returns_to_go(demos.rewards, demos.lengths, gamma))
+    valid = np.arange(demos.rewards.shape[1])[None, :] < demos.lengths[:, None]
+    traj_index = np.broadcast_to(np.arange(demos.num_trajectories)[:, None], valid.shape)[valid]
+    return DemoInstances(
+        observations=jnp.asarray(demos.observations[valid]),
+        actions=jnp.asarray(demos.actions[valid]),
+        q=jnp.asarray(q[valid]),
+        traj_index=traj_index.astype(np.int32),
+        noisy=demos.noisy,
+        num_trajectories=demos.num_trajectories,
+    )
+
+
+def save_demos(demos: Demonstrations, path: Union[str, Path]) -> Path:
+    """Write a set as a compressed `.npz` in the documented format."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = dict(
+        observations=demos.observations,
+        actions=demos.actions,
+        rewards=demos.rewards,
+        lengths=demos.lengths,
+        meta=np.asarray(json.dumps(demos.meta)),
+    )
+    if demos.noisy is not None:
+        arrays["noisy"] = demos.noisy
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def load_demos(
+    name_or_path: Union[str, Path],
+    obs_size: Optional[int] = None,
+    action_size: Optional[int] = None,
+    max_length: Optional[int] = None,
+) -> Demonstrations:
+    """Load the shipped set of an env (by name) or a user's `.npz` file, validated.
+
+    Pass the env's `obs_size`, `action_size` and episode length to check compatibility too.
+    """
+    path = Path(name_or_path)
+    if str(name_or_path) in ENV_NAMES and not path.exists():
+        path = DATA_DIR / f"{name_or_path}.npz"
+        if not path.exists():
+            raise DemoError(
+                f"no shipped demonstration set for env '{name_or_path}' yet (looked for {path}); "
+                "pass demos=PATH to your own .npz, or use method=rl"
+            )
+    elif not path.exists():
+        raise DemoError(
+            f"demos '{name_or_path}' is neither a file nor an env name ({', '.join(ENV_NAMES)})"
+        )
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception as err:  # any unreadable file: not a zip, truncated, pickled objects...
+        raise DemoError(f"{path}: cannot read as a .npz demonstration file ({type(err).__name__}: {err})") from None
+    missing = [k for k in REQUIRED if k not in arrays]
+    if missing:
+        raise DemoError(f"{path}: missing field(s) {', '.join(missing)}; expected {', '.join(REQUIRED)}")
+    try:
+        meta = json.loads(str(arrays["meta"])) if "meta" in arrays else {}
+    except json.JSONDecodeError as err:
+        raise DemoError(f"{path}: field 'meta' is not valid JSON ({err})") from None
+    demos = Demonstrations(
+        observations=arrays["observations"],
+        actions=arrays["actions"],
+        rewards=arrays["rewards"],
+        lengths=arrays["lengths"],
+        noisy=arrays.get("noisy"),
+        meta=meta,
+    )
+    check(demos, str(path), obs_size, action_size, max_length)
+    return Demonstrations(
+        observations=demos.observations.astype(np.float32),
+        actions=demos.actions.astype(np.float32),
+        rewards=demos.rewards.astype(np.float32),
+        lengths=demos.lengths.astype(np.int32),
+        noisy=None if demos.noisy is None else demos.noisy.astype(bool),
+        meta=meta,
+    )
+
+
+def check(
+    demos: Demonstrations,
+    source: str,
+    obs_size: Optional[int] = None,
+    action_size: Optional[int] = None,
+    max_length: Optional[int] = None,
+) -> None:
+    """Raise `DemoError` naming `source` and the field for the first problem found."""
+
+    def fail(field: str, expected: str, found) -> None:
+        raise DemoError(f"{source}: field '{field}': expected {expected}, found {found}")
+
+    for name, rank in (("observations", 3), ("actions", 3), ("rewards", 2), ("lengths", 1)):
+        value = np.asarray(getattr(demos, name))
+        if value.ndim != rank:
+            fail(name, f"rank {rank}", f"shape {value.shape}")
+    n, t, _ = demos.observations.shape
+    if n == 0:
+        fail("observations", "at least one trajectory", "an empty set")
+    if demos.actions.shape[:2] != (n, t):
+        fail("actions", f"leading shape {(n, t)}", f"shape {demos.actions.shape}")
+    if demos.rewards.shape != (n, t):
+        fail("rewards", f"shape {(n, t)}", f"shape {demos.rewards.shape}")
+    if demos.lengths.shape != (n,):
+        fail("lengths", f"shape {(n,)}", f"shape {demos.lengths.shape}")
+    if demos.noisy is not None and np.asarray(demos.noisy).shape != (n,):
+        fail("noisy", f"shape {(n,)}", f"shape {np.asarray(demos.noisy).shape}")
+    if obs_size is not None and demos.observations.shape[2] != obs_size:
+        fail("observations", f"obs size {obs_size} (the env's)", demos.observations.shape[2])
+    if action_size is not None and demos.actions.shape[2] != action_size:
+        fail("actions", f"action size {action_size} (the env's)", demos.actions.shape[2])
+    lengths = np.asarray(demos.lengths)
+    if not np.issubdtype(lengths.dtype, np.integer):
+        fail("lengths", "integers", lengths.dtype)
+    if (lengths < 1).any() or (lengths > t).any():
+        bad = int(np.flatnonzero((lengths < 1) | (lengths > t))[0])
+        fail("lengths", f"1 <= length <= {t} (the padded T)", f"lengths[{bad}] = {lengths[bad]}")
+    if max_length is not None and (lengths > max_length).any():
+        fail("lengths", f"<= {max_length} (the episode length)", f"max {lengths.max()}")
+    valid = np.arange(t)[None, :] < lengths[:, None]
+    for name in ("observations", "actions", "rewards"):
+        value = np.asarray(getattr(demos, name))[valid]
+        if not np.issubdtype(value.dtype, np.floating):
+            fail(name, "floating-point values", value.dtype)
+        if not np.isfinite(value).all():
+            fail(name, "finite values", f"{int((~np.isfinite(value)).sum())} non-finite")
+    actions = np.asarray(demos.actions)[valid]
+    if np.abs(actions).max() > 1.0:
+        fail("actions", "values in [-1, 1]", f"max |a| = {np.abs(actions).max():.4g}")

@@ -1,0 +1,65 @@
+"""Brax environments by name, and the wrappers training and evaluation step them through.
+
+Wrappers act on one (unbatched) environment; callers `jax.vmap` `reset`/`step` over a batch of
+keys/states, so the same env also vmaps over seeds.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+from brax import envs as brax_envs
+from brax.envs.base import Env, State, Wrapper
+from brax.envs.wrappers.training import EpisodeWrapper
+
+from lfnd_jax.config import BACKENDS, ENV_NAMES, ConfigError
+
+
+def make_env(name: str, backend: str = "mjx", **kwargs) -> Env:
+    """A Brax env of the paper's set (`ENV_NAMES`) on `backend` (MJX by default)."""
+    if name not in ENV_NAMES:
+        raise ConfigError(f"unknown env '{name}'; valid: {', '.join(ENV_NAMES)}")
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown env.backend '{backend}'; valid: {', '.join(BACKENDS)}")
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*not actively being maintained.*")
+        return brax_envs.get_environment(name, backend=backend, **kwargs)
+
+
+class AutoResetWrapper(Wrapper):
+    """Reset a finished episode to its env's first state, keeping the pre-reset observation.
+
+    Like brax's wrapper (the reset state is cached at `reset`, so no simulator reset runs inside
+    the rollout), but `info['final_obs']` holds the observation the step actually reached, so
+    GAE can bootstrap from it on time-limit truncation.
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        state.info["first_pipeline_state"] = state.pipeline_state
+        state.info["first_obs"] = state.obs
+        state.info["final_obs"] = state.obs
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        state.info["steps"] = jnp.where(state.done, 0.0, state.info["steps"])
+        state = self.env.step(state.replace(done=jnp.zeros_like(state.done)), action)
+        state.info["final_obs"] = state.obs
+        done = state.done.astype(bool)
+        pick = lambda first, now: jnp.where(done, first, now)
+        return state.replace(
+            pipeline_state=jax.tree.map(pick, state.info["first_pipeline_state"], state.pipeline_state),
+            obs=pick(state.info["first_obs"], state.obs),
+        )
+
+
+def training_env(env: Env, episode_length: int, action_repeat: int = 1) -> Env:
+    """Episode limit (truncation flag in `info['truncation']`) + auto-reset, unbatched."""
+    return AutoResetWrapper(EpisodeWrapper(env, episode_length, action_repeat))
+
+
+def eval_env(env: Env, episode_length: int, action_repeat: int = 1) -> Env:
+    """Episode limit, no auto-reset: an evaluation episode ends at its first `done`."""
+    return EpisodeWrapper(env, episode_length, action_repeat)
