@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional, Sequence, Union
+from typing import Callable, Optional, Sequence, Union
 
 import jax
 import jax.numpy as jnp
@@ -44,7 +44,7 @@ class Demonstrations:
     def returns(self) -> np.ndarray:
         """Undiscounted return of each trajectory."""
         mask = np.arange(self.rewards.shape[1])[None, :] < self.lengths[:, None]
-        return (np.asarray(self.rewards) * mask).sum(axis=1)
+        return np.where(mask, self.rewards, 0.0).sum(axis=1)
 
     @classmethod
     def from_arrays(
@@ -126,6 +126,40 @@ def instances(demos: Demonstrations, gamma: float) -> DemoInstances:
         noisy=demos.noisy,
         num_trajectories=demos.num_trajectories,
     )
+
+
+def collect(
+    env,
+    policy: Callable[[jax.Array, jax.Array], jax.Array],
+    key: jax.Array,
+    num_trajectories: int,
+    episode_length: int,
+    meta: Optional[dict] = None,
+) -> Demonstrations:
+    """Roll `policy(obs, key) -> action` (in [-1, 1], jittable) for one episode in each of
+    `num_trajectories` envs and record them as a set; each trajectory stops at its first done.
+    """
+    from lfnd_jax.envs import eval_env
+
+    wrapped = eval_env(env, episode_length)
+
+    def episode(k):
+        reset_key, policy_key = jax.random.split(k)
+        state = wrapped.reset(reset_key)
+
+        def step(carry, step_key):
+            state, active = carry
+            action = jnp.clip(policy(state.obs, step_key), -1.0, 1.0)
+            nstate = wrapped.step(state, action)
+            return (nstate, active & (nstate.done == 0)), (state.obs, action, nstate.reward, active)
+
+        carry = (state, jnp.asarray(True))
+        _, (obs, actions, rewards, active) = jax.lax.scan(step, carry, jax.random.split(policy_key, episode_length))
+        return obs, actions, jnp.where(active, rewards, 0.0), active.sum()
+
+    keys = jax.random.split(key, num_trajectories)
+    obs, actions, rewards, lengths = jax.device_get(jax.jit(jax.vmap(episode))(keys))
+    return Demonstrations.from_arrays(obs, actions, rewards, lengths=lengths, meta=meta, source="collect")
 
 
 def save_demos(demos: Demonstrations, path: Union[str, Path]) -> Path:

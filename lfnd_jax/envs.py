@@ -33,7 +33,9 @@ class AutoResetWrapper(Wrapper):
 
     Like brax's wrapper (the reset state is cached at `reset`, so no simulator reset runs inside
     the rollout), but `info['final_obs']` holds the observation the step actually reached, so
-    GAE can bootstrap from it on time-limit truncation.
+    GAE can bootstrap from it on time-limit truncation. Every leaf leaves `step` with a strong
+    dtype (Brax's EpisodeWrapper makes `done` and some `info` fields weakly typed), so a state
+    fed back into a jitted function matches the one `reset` made and nothing recompiles.
     """
 
     def reset(self, rng: jax.Array) -> State:
@@ -49,10 +51,11 @@ class AutoResetWrapper(Wrapper):
         state.info["final_obs"] = state.obs
         done = state.done.astype(bool)
         pick = lambda first, now: jnp.where(done, first, now)
-        return state.replace(
+        state = state.replace(
             pipeline_state=jax.tree.map(pick, state.info["first_pipeline_state"], state.pipeline_state),
             obs=pick(state.info["first_obs"], state.obs),
         )
+        return jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype), state)
 
 
 def training_env(env: Env, episode_length: int, action_repeat: int = 1) -> Env:

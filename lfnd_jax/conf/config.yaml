@@ -6,6 +6,8 @@ defaults:
   - method: rl
   - size: auto
   - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
 
 seed: 0
 num_timesteps: null   # null: the size preset's budget, else the env's

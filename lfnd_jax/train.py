@@ -1,0 +1,184 @@
+"""The host loop and CLI: `python -m lfnd_jax.train env=walker2d [method=lfnd] [size=gpu] ...`.
+
+The loop runs the same jitted `Trainer.chunk` (iterations + evaluation, one XLA program)
+`num_evals` times, and between chunks prints a progress line and writes the run directory:
+`config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack` and
+`learning_curve.png`.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+import jax
+import numpy as np
+from flax import serialization
+from omegaconf import OmegaConf
+
+from lfnd_jax import config as config_lib
+from lfnd_jax.demos import DemoError, Demonstrations, load_demos
+from lfnd_jax.envs import make_env
+from lfnd_jax.trainer import Trainer, TrainState, make_trainer
+
+
+def _fmt_duration(seconds: float) -> str:
+    seconds = int(max(seconds, 0))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+def progress_line(trainer: Trainer, eval_index: int, env_steps: int, sps: float, eta: float, m_iter: dict, m_eval: dict) -> str:
+    """One line per evaluation: steps, SPS, eval return, training return, demo weights, ETA."""
+    parts = [
+        f"[eval {eval_index + 1}/{trainer.schedule.num_evals}]",
+        f"steps {env_steps:,}",
+        f"{sps:,.0f} SPS",
+        f"eval return {m_eval['eval_return']:.1f} ± {m_eval['eval_return_std']:.1f}",
+        f"train return {np.nanmean(m_iter['train_episode_return']) if np.isfinite(m_iter['train_episode_return']).any() else float('nan'):.1f}",
+    ]
+    if "demo_weight_mean" in m_iter:
+        parts.append(
+            f"w mean {m_iter['demo_weight_mean'][-1]:.3f}, w>0 {m_iter['demo_weight_pos_frac'][-1]:.2f}"
+            + (f", AUROC {m_iter['demo_auroc'][-1]:.2f}" if np.isfinite(m_iter["demo_auroc"][-1]) else "")
+        )
+    parts.append(f"ETA {_fmt_duration(eta)}")
+    return " | ".join(parts)
+
+
+def plot_curve(path: Path, steps: np.ndarray, returns: np.ndarray, stds: np.ndarray, title: str, demos: Optional[Demonstrations]) -> None:
+    """Eval return vs env steps, with the demos' clean / noisy average returns as lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(steps, returns, marker="o", label="eval return")
+    ax.fill_between(steps, returns - stds, returns + stds, alpha=0.2)
+    if demos is not None:
+        ret = demos.returns()
+        noisy = np.zeros(len(ret), bool) if demos.noisy is None else demos.noisy
+        if (~noisy).any():
+            ax.axhline(ret[~noisy].mean(), color="g", ls="--", label="clean demos (mean)")
+        if noisy.any():
+            ax.axhline(ret[noisy].mean(), color="r", ls=":", label="noisy demos (mean)")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("return")
+    ax.set_title(title)
+    ax.legend(loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def resolve_demos(cfg: config_lib.TrainConfig, env) -> Optional[Demonstrations]:
+    """The demo set a method needs: `cfg.demos` (name or path), else the env's shipped set."""
+    if cfg.method.name not in config_lib.DEMO_METHODS:
+        return None
+    episode_length = cfg.size.episode_length or cfg.env.episode_length
+    return load_demos(cfg.demos or cfg.env.name, env.observation_size, env.action_size, episode_length)
+
+
+def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState, dict]:
+    """Train with progress output; write the run directory if `run_dir` is given."""
+    cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(cfg))
+    config_lib.schedule(cfg)  # validate before anything is built or compiled
+    env = make_env(cfg.env.name, cfg.env.backend)
+    demos = resolve_demos(cfg, env)
+    trainer = make_trainer(cfg, env, demos)
+    sched = trainer.schedule
+    log(
+        f"lfnd_jax: env={cfg.env.name} ({cfg.env.backend}) algo={cfg.algo.name} method={cfg.method.name} "
+        f"seed={cfg.seed} | {size_note} | device {jax.devices()[0].device_kind} | "
+        f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
+        f"{sched.num_evals} evals"
+        + (f" | demos: {demos.num_trajectories} trajectories, {int(demos.lengths.sum())} instances" if demos else "")
+    )
+    if run_dir is not None:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+
+    t0 = time.time()
+    state = jax.jit(trainer.init)(jax.random.key(cfg.seed))
+    chunk = jax.jit(trainer.chunk, donate_argnums=0).lower(state).compile()
+    log(f"compiled in {time.time() - t0:.1f} s")
+
+    rows: list[dict] = []
+    evals: list[dict] = []
+    train_time = 0.0
+    for e in range(sched.num_evals):
+        t = time.time()
+        state, (m_iter, m_eval) = chunk(state)
+        m_iter, m_eval = jax.device_get((m_iter, m_eval))
+        dt = time.time() - t
+        train_time += dt
+        done_iters = (e + 1) * sched.iters_per_eval
+        env_steps = done_iters * sched.env_steps_per_iter
+        sps = sched.iters_per_eval * sched.env_steps_per_iter / dt
+        eta = train_time / (e + 1) * (sched.num_evals - e - 1)
+        log(progress_line(trainer, e, env_steps, sps, eta, m_iter, m_eval))
+        for i in range(sched.iters_per_eval):
+            it = e * sched.iters_per_eval + i + 1
+            row = {"iteration": it, "env_steps": it * sched.env_steps_per_iter}
+            row.update({k: float(v[i]) for k, v in m_iter.items()})
+            last = i == sched.iters_per_eval - 1
+            row.update({k: float(v) if last else "" for k, v in m_eval.items()})
+            rows.append(row)
+        evals.append({"env_steps": env_steps, "sps": sps, **{k: float(v) for k, v in m_eval.items()}})
+        if run_dir is not None:
+            _write_csv(run_dir / "metrics.csv", rows)
+
+    total_steps = sched.num_iterations * sched.env_steps_per_iter
+    log(f"done: {total_steps:,} env steps in {train_time:.1f} s ({total_steps / train_time:,.0f} SPS after compile)")
+    if run_dir is not None:
+        payload = {"params": state.params, "normalizer": state.normalizer}
+        (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
+        steps = np.array([r["env_steps"] for r in evals])
+        plot_curve(
+            run_dir / "learning_curve.png",
+            steps,
+            np.array([r["eval_return"] for r in evals]),
+            np.array([r["eval_return_std"] for r in evals]),
+            f"{cfg.env.name} · {cfg.method.name} · {cfg.algo.name} · seed {cfg.seed}",
+            demos,
+        )
+        log(f"run directory: {run_dir}")
+    return state, {"evals": evals, "rows": rows}
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        writer.writeheader()
+        writer.writerows(rows)
+    tmp.replace(path)
+
+
+def main(argv: Optional[list] = None) -> int:
+    """CLI entry point: Hydra composes `conf/config.yaml` with the overrides in `argv`."""
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+
+    config_lib.register_configs()
+    exit_code = {"value": 0}
+
+    @hydra.main(config_path="conf", config_name="config", version_base="1.3")
+    def _main(cfg) -> None:
+        run_dir = Path(cfg.run_dir) if cfg.run_dir else Path(HydraConfig.get().runtime.output_dir)
+        try:
+            run(cfg, run_dir)
+        except (config_lib.ConfigError, DemoError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            exit_code["value"] = 2
+
+    sys.argv = [sys.argv[0]] + list(sys.argv[1:] if argv is None else argv)
+    _main()
+    return exit_code["value"]
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Shared, session-scoped fixtures: a fast CPU env and demo sets made by rolling out policies.
+
+JAX's persistent compilation cache is on (JAX_COMPILATION_CACHE_DIR, default ~/.cache/lfnd_jax)
+so that CLI subprocesses and reruns reuse compiled programs.
+"""
+
+import os
+
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.expanduser("~/.cache/lfnd_jax/jax"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from lfnd_jax import Demonstrations, make_env  # noqa: E402
+from lfnd_jax.demos import collect  # noqa: E402
+
+# inverted_pendulum on the `generalized` backend compiles in seconds on a 2-core CPU.
+PENDULUM = ["env=inverted_pendulum", "env.backend=generalized", "size=tiny"]
+# A smooth linear controller, tanh(K . [angle, angular vel, cart pos, cart vel] + noise), that
+# balances brax's inverted pendulum for the full 1000 steps (K found by a grid search). The
+# exploration noise makes the demos visit more than the upright equilibrium, as a trained
+# stochastic expert's would.
+EXPERT_GAINS = jnp.array([5.0, 0.5, 0.3, 0.3])
+EXPERT_NOISE = 0.5
+
+
+def expert_policy(obs: jax.Array, key: jax.Array) -> jax.Array:
+    k = EXPERT_GAINS
+    u = k[0] * obs[1] + k[1] * obs[3] + k[2] * obs[0] + k[3] * obs[2]
+    return jnp.tanh(u + EXPERT_NOISE * jax.random.normal(key))[None]
+
+
+def poor_policy(obs: jax.Array, key: jax.Array = None) -> jax.Array:
+    """Pushes the cart back and forth regardless of the pole: falls within ~10 steps."""
+    return 0.3 * jnp.sin(50.0 * obs[0])[None]
+
+
+def concat(a: Demonstrations, b: Demonstrations, noisy_b: bool = True) -> Demonstrations:
+    cat = lambda x, y: np.concatenate([x, y])
+    return Demonstrations.from_arrays(
+        cat(a.observations, b.observations),
+        cat(a.actions, b.actions),
+        cat(a.rewards, b.rewards),
+        lengths=cat(a.lengths, b.lengths),
+        noisy=[False] * a.num_trajectories + [noisy_b] * b.num_trajectories,
+    )
+
+
+@pytest.fixture(scope="session")
+def pendulum_env():
+    return make_env("inverted_pendulum", backend="generalized")
+
+
+@pytest.fixture(scope="session")
+def clean_demos(pendulum_env):
+    return collect(pendulum_env, expert_policy, jax.random.PRNGKey(1), 4, 1000)
+
+
+@pytest.fixture(scope="session")
+def noisy_demos(pendulum_env, clean_demos):
+    """4 expert + 4 poor trajectories, with ground-truth `noisy` flags (a 50%-noisy set)."""
+    poor = collect(pendulum_env, poor_policy, jax.random.PRNGKey(2), 4, 1000)
+    return concat(clean_demos, poor)

@@ -1,0 +1,69 @@
+"""`python -m lfnd_jax.train` as a user runs it: progress, run directory, clear errors."""
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import PENDULUM
+
+from lfnd_jax import save_demos
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run(
+        [sys.executable, "-m", "lfnd_jax.train", *args], capture_output=True, text=True, cwd=cwd or ROOT, env=env, timeout=900
+    )
+
+
+def test_lfnd_run_prints_progress_and_writes_run_directory(tmp_path, noisy_demos):
+    demo_file = save_demos(noisy_demos, tmp_path / "demos.npz")
+    run_dir = tmp_path / "run"
+    out = cli(*PENDULUM, "method=lfnd", f"demos={demo_file}", f"run_dir={run_dir}")
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = out.stdout.splitlines()
+    progress = [line for line in lines if line.startswith("[eval ")]
+    assert len(progress) == 4, out.stdout
+    for line in progress:
+        for field in ("steps ", " SPS", "eval return ", "w mean ", "w>0 ", "AUROC ", "ETA "):
+            assert field in line, line
+    header = next(line for line in lines if line.startswith("lfnd_jax: "))
+    assert "size=tiny" in header and "demos: 8 trajectories" in header
+    for name in ("config.yaml", "metrics.csv", "final_params.msgpack", "learning_curve.png"):
+        assert (run_dir / name).stat().st_size > 0, name
+    assert (run_dir / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
+    assert len(rows) == 64 and rows[-1]["env_steps"] == str(64 * 320)
+    assert rows[-1]["eval_return"] != "" and rows[0]["eval_return"] == ""
+    assert "method:\n  name: lfnd" in (run_dir / "config.yaml").read_text().replace("\r", "")
+
+
+def test_default_env_walker2d_mjx_starts(tmp_path):
+    """The README's main command on a tiny budget: walker2d on MJX, default method."""
+    out = cli("env=walker2d", "size=tiny", "size.episode_length=50", "num_timesteps=1280", "size.num_evals=1", f"run_dir={tmp_path}")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "env=walker2d (mjx)" in out.stdout and "[eval 1/1]" in out.stdout
+    assert (tmp_path / "metrics.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["method=lfnd", "method.weighting=bogus"], "unknown method.weighting 'bogus'; valid: one_zero, linear, log, uniform"),
+        (["method=lfnd", "method.delta=0"], "method.delta must be > 0, got 0.0"),
+        (["method=lfnd", "method.lam=-1"], "method.lam must be >= 0, got -1.0"),
+        (["size.num_envs=3"], "size.num_envs (3) must divide size.batch_size * size.num_minibatches (64)"),
+        (["method=lfnd"], "no shipped demonstration set for env 'inverted_pendulum'"),
+        (["method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
+    ],
+)
+def test_bad_input_is_one_clear_line(tmp_path, args, message):
+    out = cli(*PENDULUM, *args, f"run_dir={tmp_path}")
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert message in out.stderr
+    assert "Traceback" not in out.stderr

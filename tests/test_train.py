@@ -1,0 +1,102 @@
+"""Training end to end on CPU: vmapped seeds, determinism, one program per iteration, learning."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import PENDULUM
+
+from lfnd_jax import Demonstrations, compose_config, make_train_fn, make_trainer
+from lfnd_jax.demos import collect
+
+
+def random_policy_return(env, key=jax.random.PRNGKey(3), n=8):
+    uniform = lambda obs, k: jax.random.uniform(k, (1,), minval=-1, maxval=1)
+    return collect(env, uniform, key, n, 1000).returns().mean()
+
+
+@pytest.fixture(scope="module")
+def lfnd_run(pendulum_env, noisy_demos):
+    """LfND on the 50%-noisy set, 4 seeds in one program: keys 0, 1, 2 and 0 again."""
+    cfg = compose_config(PENDULUM + ["method=lfnd", "num_timesteps=4e4", "size.num_evals=8"])
+    train_fn = jax.jit(jax.vmap(make_train_fn(cfg, pendulum_env, noisy_demos)))
+    keys = jax.random.split(jax.random.key(0), 3)
+    keys = jnp.concatenate([keys, keys[:1]])
+    _, metrics = train_fn(keys)
+    return train_fn, keys, jax.device_get(metrics)
+
+
+def test_vmapped_seeds_differ_and_same_key_repeats(lfnd_run):
+    train_fn, keys, metrics = lfnd_run
+    curves = metrics["eval"]["eval_return"]
+    assert curves.shape == (4, 8)
+    losses = metrics["iteration"]["loss_total"]
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert not np.array_equal(losses[i], losses[j]), (i, j)
+    np.testing.assert_array_equal(losses[0], losses[3])
+    np.testing.assert_array_equal(curves[0], curves[3])
+    _, again = train_fn(keys)
+    np.testing.assert_array_equal(jax.device_get(again["iteration"]["loss_total"]), losses)
+
+
+def test_lfnd_learns_from_noisy_demos(lfnd_run, pendulum_env, noisy_demos):
+    _, _, metrics = lfnd_run
+    random_return = random_policy_return(pendulum_env)
+    best = metrics["eval"]["eval_return"][:3].max(axis=1)
+    assert random_return < 30
+    # Each seed balances the pole for hundreds of steps at some evaluation (random: < 30).
+    assert (best > 10 * random_return).all(), (best, random_return)
+    assert best.mean() > 400, best
+    it = metrics["iteration"]
+    # The clean trajectories get the larger mean weights: AUROC 1 at every iteration.
+    np.testing.assert_array_equal(it["demo_auroc"], 1.0)
+    assert np.all((it["demo_weight_pos_frac"] > 0) & (it["demo_weight_pos_frac"] <= 1))
+
+
+def test_demo_loss_has_no_effect_when_every_gain_is_negative(pendulum_env, clean_demos):
+    """Demos with hugely negative rewards have Q << V, so one_zero gives w = 0 everywhere."""
+    bad = Demonstrations.from_arrays(
+        clean_demos.observations, clean_demos.actions, np.full_like(clean_demos.rewards, -1e3), lengths=clean_demos.lengths
+    )
+    overrides = PENDULUM + ["num_timesteps=2e3", "size.num_evals=1"]
+    lfnd_cfg = compose_config(overrides + ["method=lfnd", "method.weighting=one_zero"])
+    rl_cfg = compose_config(overrides + ["method=rl"])
+    key = jax.random.key(7)
+    lfnd_state, lfnd_m = jax.jit(make_train_fn(lfnd_cfg, pendulum_env, bad))(key)
+    rl_state, rl_m = jax.jit(make_train_fn(rl_cfg, pendulum_env))(key)
+    np.testing.assert_array_equal(lfnd_m["iteration"]["demo_weight_mean"], 0.0)
+    np.testing.assert_array_equal(lfnd_m["iteration"]["demo_weight_pos_frac"], 0.0)
+    np.testing.assert_array_equal(lfnd_m["iteration"]["loss_demo"], 0.0)
+    for a, b in zip(jax.tree.leaves(lfnd_state.params), jax.tree.leaves(rl_state.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_one_training_iteration_is_one_xla_program(pendulum_env, noisy_demos):
+    """Rollout, GAE, demo weights and every SGD epoch compile into a single executable."""
+    cfg = compose_config(PENDULUM + ["method=lfnd"])
+    trainer = make_trainer(cfg, pendulum_env, noisy_demos)
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    compiles = []
+    listener = lambda event, duration, **kw: compiles.append(event) if event == "/jax/core/compile/backend_compile_duration" else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        with _no_cache():
+            iteration = jax.jit(trainer.iteration)
+            state, _ = iteration(state)
+            first = len(compiles)
+            state, metrics = iteration(state)
+            jax.block_until_ready(metrics)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert first == 1, compiles
+    assert len(compiles) == 1, "the second iteration must not compile anything"
+
+
+class _no_cache:
+    def __enter__(self):
+        self.old = jax.config.jax_enable_compilation_cache
+        jax.config.update("jax_enable_compilation_cache", False)
+
+    def __exit__(self, *exc):
+        jax.config.update("jax_enable_compilation_cache", self.old)
