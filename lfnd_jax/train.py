@@ -1,14 +1,18 @@
 """The host loop and CLI: `python -m lfnd_jax.train env=walker2d [method=lfnd] [size=gpu] ...`.
 
-The loop runs the same jitted `Trainer.chunk` (iterations + evaluation, one XLA program)
-`num_evals` times, and between chunks prints a progress line and writes the run directory:
-`config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack` and
-`learning_curve.png`.
+The loop runs the two halves of `Trainer.chunk` — `iterations` and `evaluate`, each one XLA
+program compiled once — `num_evals` times, so the same key gives the same run as `train_fn`.
+SPS counts training time only (like brax's `training/sps`); evaluation is timed apart. Between
+chunks it prints a progress line and writes the run directory:
+`config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack`,
+`summary.json` (schedule, timings, eval curve) and `learning_curve.png`.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
@@ -103,22 +107,26 @@ def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState
 
     t0 = time.time()
     state = jax.jit(trainer.init)(jax.random.key(cfg.seed))
-    chunk = jax.jit(trainer.chunk, donate_argnums=0).lower(state).compile()
+    iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
+    evaluate = jax.jit(trainer.evaluate, donate_argnums=0).lower(state).compile()
     log(f"compiled in {time.time() - t0:.1f} s")
 
     rows: list[dict] = []
     evals: list[dict] = []
-    train_time = 0.0
+    train_time = eval_time = 0.0
     for e in range(sched.num_evals):
         t = time.time()
-        state, (m_iter, m_eval) = chunk(state)
-        m_iter, m_eval = jax.device_get((m_iter, m_eval))
+        state, m_iter = iterations(state)
+        m_iter = jax.device_get(m_iter)
         dt = time.time() - t
+        t = time.time()
+        state, m_eval = evaluate(state)
+        m_eval = jax.device_get(m_eval)
+        eval_time += time.time() - t
         train_time += dt
-        done_iters = (e + 1) * sched.iters_per_eval
-        env_steps = done_iters * sched.env_steps_per_iter
+        env_steps = (e + 1) * sched.iters_per_eval * sched.env_steps_per_iter
         sps = sched.iters_per_eval * sched.env_steps_per_iter / dt
-        eta = train_time / (e + 1) * (sched.num_evals - e - 1)
+        eta = (train_time + eval_time) / (e + 1) * (sched.num_evals - e - 1)
         log(progress_line(trainer, e, env_steps, sps, eta, m_iter, m_eval))
         for i in range(sched.iters_per_eval):
             it = e * sched.iters_per_eval + i + 1
@@ -127,13 +135,30 @@ def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState
             last = i == sched.iters_per_eval - 1
             row.update({k: float(v) if last else "" for k, v in m_eval.items()})
             rows.append(row)
-        evals.append({"env_steps": env_steps, "sps": sps, **{k: float(v) for k, v in m_eval.items()}})
+        evals.append({"env_steps": env_steps, "sps": sps, "train_time": train_time, **{k: float(v) for k, v in m_eval.items()}})
         if run_dir is not None:
             _write_csv(run_dir / "metrics.csv", rows)
 
     total_steps = sched.num_iterations * sched.env_steps_per_iter
-    log(f"done: {total_steps:,} env steps in {train_time:.1f} s ({total_steps / train_time:,.0f} SPS after compile)")
+    log(
+        f"done: {total_steps:,} env steps, {train_time:.1f} s training ({total_steps / train_time:,.0f} SPS), "
+        f"{eval_time:.1f} s evaluating, {time.time() - t0:.1f} s in all"
+    )
+    summary = {
+        "env": cfg.env.name,
+        "method": cfg.method.name,
+        "algo": cfg.algo.name,
+        "seed": cfg.seed,
+        "device": jax.devices()[0].device_kind,
+        "schedule": dataclasses.asdict(sched),
+        "env_steps": total_steps,
+        "train_seconds": train_time,
+        "eval_seconds": eval_time,
+        "train_sps": total_steps / train_time,
+        "evals": evals,
+    }
     if run_dir is not None:
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
         payload = {"params": state.params, "normalizer": state.normalizer}
         (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
         steps = np.array([r["env_steps"] for r in evals])
@@ -146,7 +171,7 @@ def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState
             demos,
         )
         log(f"run directory: {run_dir}")
-    return state, {"evals": evals, "rows": rows}
+    return state, {**summary, "rows": rows}
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:

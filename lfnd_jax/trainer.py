@@ -50,7 +50,8 @@ class Trainer:
     networks: Networks
     init: Callable[[jax.Array], TrainState]
     iteration: Callable[[TrainState], tuple[TrainState, Metrics]]
-    evaluate: Callable[[TrainState, jax.Array], Metrics]
+    iterations: Callable[[TrainState], tuple[TrainState, Metrics]]  # iters_per_eval of them
+    evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
     chunk: Callable[[TrainState], tuple[TrainState, tuple[Metrics, Metrics]]]
     train: Callable[[jax.Array], tuple[TrainState, Metrics]]
 
@@ -166,9 +167,11 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         new_state = TrainState(params, opt_state, stats, env_state, key, state.iteration + 1)
         return new_state, metrics
 
-    def evaluate(state: TrainState, key: jax.Array) -> Metrics:
+    def evaluate(state: TrainState) -> tuple[TrainState, Metrics]:
         """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs."""
-        env_state = jax.vmap(test_env.reset)(jax.random.split(key, sched.num_eval_envs))
+        key, k_eval = jax.random.split(state.key)
+        state = state.replace(key=key)
+        env_state = jax.vmap(test_env.reset)(jax.random.split(k_eval, sched.num_eval_envs))
         step_fn = jax.vmap(test_env.step)
 
         def step(carry, _):
@@ -183,13 +186,15 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         zeros = jnp.zeros(sched.num_eval_envs)
         carry = (env_state, zeros, zeros, jnp.ones(sched.num_eval_envs, bool))
         (_, ret, length, _), _ = jax.lax.scan(step, carry, None, length=eval_steps)
-        return dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
+        return state, dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
+
+    def iterations(state: TrainState) -> tuple[TrainState, Metrics]:
+        return jax.lax.scan(lambda s, _: iteration(s), state, None, length=sched.iters_per_eval)
 
     def chunk(state: TrainState) -> tuple[TrainState, tuple[Metrics, Metrics]]:
-        state, metrics = jax.lax.scan(lambda s, _: iteration(s), state, None, length=sched.iters_per_eval)
-        key, k_eval = jax.random.split(state.key)
-        state = state.replace(key=key)
-        return state, (metrics, evaluate(state, k_eval))
+        state, metrics = iterations(state)
+        state, eval_metrics = evaluate(state)
+        return state, (metrics, eval_metrics)
 
     def train(key: jax.Array) -> tuple[TrainState, Metrics]:
         state = init(key)
@@ -197,7 +202,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 
-    return Trainer(cfg, sched, networks, init, iteration, evaluate, chunk, train)
+    return Trainer(cfg, sched, networks, init, iteration, iterations, evaluate, chunk, train)
 
 
 def make_train_fn(cfg: Any, env: Env, demos: Optional[Any] = None) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:

@@ -612,11 +612,6 @@ def test_check_names_source():
         D.check(d, "mysource", obs_size=4)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: Demonstrations.returns() multiplies padded rewards by the mask in numpy, so a "
-    "non-finite padding value (which check() accepts) makes the return NaN",
-)
 def test_returns_ignores_nonfinite_padding():
     r = np.array([[1.0, 2.0, np.nan], [3.0, np.inf, 1.0]], np.float32)
     d = D.Demonstrations.from_arrays(np.zeros((2, 3, 1)), np.zeros((2, 3, 1)), r, lengths=[2, 1])
