@@ -5,6 +5,7 @@ program compiled once — `num_evals` times, so the same key gives the same run 
 SPS counts training time only (like brax's `training/sps`); evaluation is timed apart. Between
 chunks it prints a progress line and writes the run directory:
 `config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack`,
+`final_policy.msgpack` (a policy file, `lfnd_jax.policy_io`),
 `summary.json` (schedule, timings, eval curve) and `learning_curve.png`.
 """
 
@@ -16,7 +17,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import jax
 import numpy as np
@@ -26,6 +27,7 @@ from omegaconf import OmegaConf
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
+from lfnd_jax.policy_io import save_policy
 from lfnd_jax.trainer import Trainer, TrainState, make_trainer
 
 
@@ -86,8 +88,23 @@ def resolve_demos(cfg: config_lib.TrainConfig, env) -> Optional[Demonstrations]:
     return load_demos(cfg.demos or cfg.env.name, env.observation_size, env.action_size, episode_length)
 
 
-def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState, dict]:
-    """Train with progress output; write the run directory if `run_dir` is given."""
+def policy_meta(summary: dict, **extra) -> dict:
+    """What a policy file needs to rebuild its network (from a run's summary), plus provenance."""
+    keys = ("env", "backend", "obs_size", "action_size", "method", "algo", "seed", "device")
+    return dict(hidden_sizes=list(summary["schedule"]["policy_hidden_sizes"]), **{k: summary[k] for k in keys}, **extra)
+
+
+def run(
+    cfg: Any,
+    run_dir: Optional[Path] = None,
+    log=print,
+    on_eval: Optional[Callable[[int, TrainState, dict], None]] = None,
+) -> tuple[TrainState, dict]:
+    """Train with progress output; write the run directory if `run_dir` is given.
+
+    `on_eval(eval_index, state, eval_metrics)` runs on the host after each evaluation (e.g. to
+    keep policy snapshots); `state` is only valid during the call.
+    """
     cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(cfg))
     config_lib.schedule(cfg)  # validate before anything is built or compiled
     env = make_env(cfg.env.name, cfg.env.backend)
@@ -136,6 +153,8 @@ def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState
             row.update({k: float(v) if last else "" for k, v in m_eval.items()})
             rows.append(row)
         evals.append({"env_steps": env_steps, "sps": sps, "train_time": train_time, **{k: float(v) for k, v in m_eval.items()}})
+        if on_eval is not None:
+            on_eval(e, state, evals[-1])
         if run_dir is not None:
             _write_csv(run_dir / "metrics.csv", rows)
 
@@ -146,6 +165,9 @@ def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState
     )
     summary = {
         "env": cfg.env.name,
+        "backend": cfg.env.backend,
+        "obs_size": env.observation_size,
+        "action_size": env.action_size,
         "method": cfg.method.name,
         "algo": cfg.algo.name,
         "seed": cfg.seed,
@@ -161,6 +183,8 @@ def run(cfg: Any, run_dir: Optional[Path] = None, log=print) -> tuple[TrainState
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
         payload = {"params": state.params, "normalizer": state.normalizer}
         (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
+        meta = policy_meta(summary, env_steps=total_steps, eval_return=evals[-1]["eval_return"])
+        save_policy(run_dir / "final_policy.msgpack", state.params.policy, state.normalizer, meta)
         steps = np.array([r["env_steps"] for r in evals])
         plot_curve(
             run_dir / "learning_curve.png",

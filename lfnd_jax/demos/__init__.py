@@ -18,7 +18,8 @@ from flax import struct
 
 from lfnd_jax.config import ENV_NAMES, ConfigError
 
-DATA_DIR = Path(__file__).parent / "data" / "demos"
+DATA_DIR = Path(__file__).parents[1] / "data" / "demos"
+POLICY_DIR = Path(__file__).parents[1] / "data" / "policies"
 REQUIRED = ("observations", "actions", "rewards", "lengths")
 
 
@@ -137,7 +138,8 @@ def collect(
     meta: Optional[dict] = None,
 ) -> Demonstrations:
     """Roll `policy(obs, key) -> action` (in [-1, 1], jittable) for one episode in each of
-    `num_trajectories` envs and record them as a set; each trajectory stops at its first done.
+    `num_trajectories` envs and record them as a set; each trajectory stops at its first done
+    and is zero-padded to `episode_length`.
     """
     from lfnd_jax.envs import eval_env
 
@@ -155,7 +157,8 @@ def collect(
 
         carry = (state, jnp.asarray(True))
         _, (obs, actions, rewards, active) = jax.lax.scan(step, carry, jax.random.split(policy_key, episode_length))
-        return obs, actions, jnp.where(active, rewards, 0.0), active.sum()
+        pad = lambda x: jnp.where(active.reshape(active.shape + (1,) * (x.ndim - 1)), x, 0.0)
+        return pad(obs), pad(actions), pad(rewards), active.sum()
 
     keys = jax.random.split(key, num_trajectories)
     obs, actions, rewards, lengths = jax.device_get(jax.jit(jax.vmap(episode))(keys))

@@ -1,0 +1,104 @@
+"""`python -m lfnd_jax.demos env=walker2d num_trajectories=10 noise_ratio=0.5 seed=0 out=FILE`.
+
+Rolls out the expert and the noise source (by default the env's shipped expert and immature
+policies in `lfnd_jax/data/policies/<env>/`) and writes a demo `.npz` (DESIGN.md §7) whose
+`meta` records the sources, the noise model and the seed.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import jax
+
+from lfnd_jax.config import ConfigError
+from lfnd_jax.demos import POLICY_DIR, DemoError, save_demos
+from lfnd_jax.demos.generate import generate, noise_source
+from lfnd_jax.envs import make_env
+from lfnd_jax.policy_io import load_policy
+
+
+@dataclass
+class DemosConfig:
+    env: str = "walker2d"
+    backend: str = "mjx"
+    num_trajectories: int = 10
+    noise_ratio: float = 0.5
+    noise: str = "immature"  # immature | gaussian | random
+    sigma: float = 0.3  # std of the gaussian noise model, in action units
+    seed: int = 0
+    episode_length: int = 1000
+    expert: Optional[str] = None  # policy file; None: lfnd_jax/data/policies/<env>/expert.msgpack
+    immature: Optional[str] = None  # policy file; None: .../<env>/immature.msgpack
+    out: Optional[str] = None  # None: ./<env>_demos.npz
+
+
+def make_demos(cfg: DemosConfig):
+    """Build the set `cfg` describes and write it; returns (demos, path)."""
+    env = make_env(cfg.env, cfg.backend)
+    expert = load_policy(cfg.expert or POLICY_DIR / cfg.env / "expert.msgpack")
+    immature = None
+    if cfg.noise == "immature":
+        immature = load_policy(cfg.immature or POLICY_DIR / cfg.env / "immature.msgpack")
+    for name, policy in (("expert", expert), ("immature", immature)):
+        if policy is not None and (policy.meta["obs_size"], policy.meta["action_size"]) != (env.observation_size, env.action_size):
+            raise DemoError(
+                f"{name} policy was trained for obs/action sizes {policy.meta['obs_size']}/{policy.meta['action_size']}, "
+                f"env {cfg.env} has {env.observation_size}/{env.action_size}"
+            )
+    noisy = noise_source(cfg.noise, expert, immature, cfg.sigma, env.action_size)
+    meta = dict(
+        env=cfg.env,
+        backend=cfg.backend,
+        obs_size=env.observation_size,
+        action_size=env.action_size,
+        episode_length=cfg.episode_length,
+        noise=cfg.noise,
+        sigma=cfg.sigma if cfg.noise == "gaussian" else None,
+        seed=cfg.seed,
+        expert=expert.meta,
+        immature=None if immature is None else immature.meta,
+    )
+    demos = generate(
+        env, expert.act_fn(), noisy, cfg.num_trajectories, cfg.noise_ratio, jax.random.PRNGKey(cfg.seed), cfg.episode_length, meta
+    )
+    path = save_demos(demos, cfg.out or f"{cfg.env}_demos.npz")
+    return demos, path
+
+
+def main(argv: Optional[list] = None) -> int:
+    import hydra
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    ConfigStore.instance().store(name="demos_schema", node=DemosConfig)
+    exit_code = {"value": 0}
+
+    @hydra.main(config_path=None, config_name="demos_schema", version_base="1.3")
+    def _main(cfg) -> None:
+        try:
+            demos, path = make_demos(OmegaConf.to_object(cfg))
+        except (ConfigError, DemoError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            exit_code["value"] = 2
+            return
+        returns = demos.returns()
+        for i, (r, n, noisy) in enumerate(zip(returns, demos.lengths, demos.noisy)):
+            print(f"trajectory {i}: return {r:.1f}, length {n}, {'noisy' if noisy else 'clean'}")
+        print(f"wrote {path} ({demos.num_trajectories} trajectories, {int(demos.noisy.sum())} noisy)")
+
+    sys.argv = [sys.argv[0]] + list(sys.argv[1:] if argv is None else argv) + [
+        "hydra.run.dir=.",
+        "hydra.output_subdir=null",
+        "hydra/job_logging=disabled",
+        "hydra/hydra_logging=disabled",
+    ]
+    _main()
+    return exit_code["value"]
+
+
+if __name__ == "__main__":
+    sys.exit(main())

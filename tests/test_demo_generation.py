@@ -1,0 +1,81 @@
+"""Expert/immature training and noisy demo-set generation (CPU, inverted_pendulum)."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import PENDULUM
+
+from lfnd_jax import load_demos
+from lfnd_jax.demos.__main__ import DemosConfig, make_demos
+from lfnd_jax.demos.train_experts import pick_immature, train_experts
+from lfnd_jax.policy_io import load_policy
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def policies(tmp_path_factory):
+    out = tmp_path_factory.mktemp("policies")
+    written = train_experts(PENDULUM, out)
+    return written
+
+
+def demos_cfg(policies, tmp_path, **kw):
+    base = dict(
+        env="inverted_pendulum",
+        backend="generalized",
+        num_trajectories=4,
+        noise_ratio=0.5,
+        expert=str(policies["expert"]),
+        immature=str(policies["immature"]),
+        out=str(tmp_path / "demos.npz"),
+        episode_length=200,
+    )
+    base.update(kw)
+    return DemosConfig(**base)
+
+
+def test_pick_immature_is_closest_to_a_third():
+    assert pick_immature([10.0, 100.0, 35.0, 60.0, 30.0], expert_index=1) == 2  # |35 - 100/3| < |30 - 100/3|
+    assert pick_immature([5.0], expert_index=0) == 0
+
+
+def test_expert_and_immature_files(policies):
+    expert, immature = load_policy(policies["expert"]), load_policy(policies["immature"])
+    assert expert.meta["role"] == "expert" and immature.meta["role"] == "immature"
+    assert expert.meta["eval_return"] >= immature.meta["eval_return"]
+    assert expert.meta["obs_size"] == 4 and expert.meta["action_size"] == 1
+
+
+def test_generation_is_deterministic_and_flags_the_noise(policies, tmp_path):
+    a, path = make_demos(demos_cfg(policies, tmp_path, out=str(tmp_path / "a.npz")))
+    b, _ = make_demos(demos_cfg(policies, tmp_path, out=str(tmp_path / "b.npz")))
+    c, _ = make_demos(demos_cfg(policies, tmp_path, seed=1, out=str(tmp_path / "c.npz")))
+    for field in ("observations", "actions", "rewards", "lengths", "noisy"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    assert not np.array_equal(a.observations, c.observations)
+    assert a.noisy.sum() == 2
+    loaded = load_demos(path, 4, 1, 200)
+    np.testing.assert_array_equal(loaded.noisy, a.noisy)
+    assert loaded.meta["noise"] == "immature" and loaded.meta["seed"] == 0
+    assert loaded.meta["expert"]["role"] == "expert"
+    np.testing.assert_allclose(loaded.meta["trajectory_returns"], a.returns())
+
+
+@pytest.mark.parametrize("noise, ratio, expected_noisy", [("gaussian", 0.25, 1), ("random", 1.0, 4), ("immature", 0.0, 0)])
+def test_noise_models_and_ratios(policies, tmp_path, noise, ratio, expected_noisy):
+    demos, _ = make_demos(demos_cfg(policies, tmp_path, noise=noise, noise_ratio=ratio))
+    assert demos.noisy.sum() == expected_noisy
+    assert np.abs(demos.actions).max() <= 1.0
+
+
+def test_cli_rejects_bad_noise_ratio(policies, tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    args = [f"{k}={v}" for k, v in vars(demos_cfg(policies, tmp_path, noise_ratio=1.5)).items()]
+    out = subprocess.run([sys.executable, "-m", "lfnd_jax.demos", *args], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
+    assert out.returncode == 2, out.stderr
+    assert "noise_ratio must be in [0, 1], got 1.5" in out.stderr
