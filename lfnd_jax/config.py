@@ -18,7 +18,7 @@ CONF_DIR = Path(__file__).parent / "conf"
 
 ENV_NAMES = ("halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum", "walker2d")
 BACKENDS = ("mjx", "generalized", "positional", "spring")
-ALGO_NAMES = ("ppo",)
+ALGO_NAMES = ("ppo", "trpo")
 METHOD_NAMES = ("rl", "lfnd", "lfnd_now")
 DEMO_METHODS = ("lfnd", "lfnd_now")
 WEIGHTINGS = ("one_zero", "linear", "log", "uniform")
@@ -48,7 +48,7 @@ class EnvConfig:
 
 @dataclass
 class AlgoConfig:
-    """The base RL algorithm (`conf/algo/*.yaml`)."""
+    """The base RL algorithm (`conf/algo/*.yaml`): PPO's fields, then TRPO's."""
 
     name: str = "ppo"
     clip_eps: float = 0.2  # the paper's PPO epsilon (Eq. 4)
@@ -56,6 +56,14 @@ class AlgoConfig:
     value_cost: float = 0.5
     normalize_advantage: bool = True
     max_grad_norm: Optional[float] = None
+    max_kl: float = 0.01  # the paper's TRPO beta (Eq. 3): trust-region radius in mean KL
+    cg_iters: int = 10
+    cg_damping: float = 0.1
+    max_backtracks: int = 10
+    backtrack_coef: float = 0.5
+    kl_on_demos: bool = True  # TRPO's trust region also covers the demo states (lfnd, lfnd_now)
+    value_learning_rate: float = 1e-3  # TRPO's critic Adam (PPO uses env.learning_rate)
+    value_epochs: int = 10  # TRPO's critic epochs of size.num_minibatches (PPO: env.num_updates_per_batch)
 
 
 @dataclass
@@ -201,6 +209,13 @@ def validate(cfg: TrainConfig) -> None:
     _require(e.num_updates_per_batch >= 1, f"env.num_updates_per_batch must be >= 1, got {e.num_updates_per_batch}")
     _require(a.clip_eps > 0, f"algo.clip_eps must be > 0, got {a.clip_eps}")
     _require(0 <= a.gae_lambda <= 1, f"algo.gae_lambda must be in [0, 1], got {a.gae_lambda}")
+    _require(a.max_kl > 0, f"algo.max_kl must be > 0, got {a.max_kl}")
+    _require(a.cg_iters >= 1, f"algo.cg_iters must be >= 1, got {a.cg_iters}")
+    _require(a.cg_damping > 0, f"algo.cg_damping must be > 0 (F is singular without it), got {a.cg_damping}")
+    _require(a.max_backtracks >= 1, f"algo.max_backtracks must be >= 1, got {a.max_backtracks}")
+    _require(0 < a.backtrack_coef < 1, f"algo.backtrack_coef must be in (0, 1), got {a.backtrack_coef}")
+    _require(a.value_learning_rate > 0, f"algo.value_learning_rate must be > 0, got {a.value_learning_rate}")
+    _require(a.value_epochs >= 1, f"algo.value_epochs must be >= 1, got {a.value_epochs}")
     if cfg.num_timesteps is not None:
         _require(cfg.num_timesteps > 0, f"num_timesteps must be > 0, got {cfg.num_timesteps}")
 

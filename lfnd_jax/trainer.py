@@ -1,7 +1,8 @@
-"""`make_train_fn`: the whole LfND/PPO training run as pure, jittable, vmappable functions.
+"""`make_train_fn`: the whole LfND/PPO/TRPO training run as pure, jittable, vmappable functions.
 
 One training iteration — rollout, observation-statistics update, GAE, demo weights over every
-demo instance, all SGD epochs on the joint loss — is `Trainer.iteration`, a single XLA program
+demo instance, the update on the joint loss (`algo=ppo`: all SGD epochs; `algo=trpo`: the
+natural-gradient step and the critic's epochs) — is `Trainer.iteration`, a single XLA program
 when jitted. `Trainer.chunk` scans `iters_per_eval` iterations and evaluates; `Trainer.train`
 scans all chunks, so `jax.jit(jax.vmap(train))(keys)` trains several seeds in one program.
 """
@@ -22,7 +23,7 @@ from lfnd_jax import demos as demos_lib
 from lfnd_jax import normalize as norm
 from lfnd_jax import rollout as rollout_lib
 from lfnd_jax import weighting
-from lfnd_jax.algos import ppo
+from lfnd_jax.algos import ppo, trpo
 from lfnd_jax.envs import eval_env, training_env
 from lfnd_jax.networks import Networks, Params, make_networks
 
@@ -90,19 +91,38 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     form = "uniform" if m.name == "lfnd_now" else m.weighting
 
     networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
-    optimizer = optax.adam(e.learning_rate)
+    # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
+    optimizer = optax.adam(a.value_learning_rate if a.name == "trpo" else e.learning_rate)
     if a.max_grad_norm:
         optimizer = optax.chain(optax.clip_by_global_norm(a.max_grad_norm), optimizer)
-    hp = ppo.PPOHyper(
-        clip_eps=a.clip_eps,
-        value_cost=a.value_cost,
-        entropy_cost=e.entropy_cost,
-        lam=m.lam if inst is not None else 1.0,
-        normalize_advantage=a.normalize_advantage,
-        num_epochs=e.num_updates_per_batch,
-        num_minibatches=sched.num_minibatches,
-        demo_batch_size=m.demo_batch_size,
-    )
+    lam = m.lam if inst is not None else 1.0
+    if a.name == "trpo":
+        algo, trained = trpo, lambda p: p.value
+        hp = trpo.TRPOHyper(
+            max_kl=a.max_kl,
+            cg_damping=a.cg_damping,
+            entropy_cost=e.entropy_cost,
+            lam=lam,
+            backtrack_coef=a.backtrack_coef,
+            normalize_advantage=a.normalize_advantage,
+            kl_on_demos=a.kl_on_demos,
+            cg_iters=a.cg_iters,
+            max_backtracks=a.max_backtracks,
+            num_epochs=a.value_epochs,
+            num_minibatches=sched.num_minibatches,
+        )
+    else:
+        algo, trained = ppo, lambda p: p
+        hp = ppo.PPOHyper(
+            clip_eps=a.clip_eps,
+            value_cost=a.value_cost,
+            entropy_cost=e.entropy_cost,
+            lam=lam,
+            normalize_advantage=a.normalize_advantage,
+            num_epochs=e.num_updates_per_batch,
+            num_minibatches=sched.num_minibatches,
+            demo_batch_size=m.demo_batch_size,
+        )
     train_env = training_env(env, sched.episode_length, e.action_repeat)
     test_env = eval_env(env, sched.episode_length, e.action_repeat)
     rollout_length = sched.num_unrolls * sched.unroll_length
@@ -115,7 +135,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         env_state = jax.vmap(train_env.reset)(jax.random.split(k_env, sched.num_envs))
         return TrainState(
             params=params,
-            opt_state=optimizer.init(params),
+            opt_state=optimizer.init(trained(params)),
             normalizer=norm.init(env.observation_size),
             env_state=env_state,
             key=key,
@@ -155,7 +175,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         if inst is not None:
             demo_batch, demo_metrics = demo_weights(state.params, stats)
             metrics.update(demo_metrics)
-        params, opt_state, loss_metrics = ppo.update(
+        params, opt_state, loss_metrics = algo.update(
             state.params, state.opt_state, optimizer, networks, stats, hp, batch, demo_batch, k_update
         )
         episodes = tr.done.sum()
