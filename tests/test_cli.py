@@ -58,7 +58,7 @@ def test_default_env_walker2d_mjx_starts(tmp_path):
         (["method=lfnd", "method.delta=0"], "method.delta must be > 0, got 0.0"),
         (["method=lfnd", "method.lam=-1"], "method.lam must be >= 0, got -1.0"),
         (["size.num_envs=3"], "size.num_envs (3) must divide size.batch_size * size.num_minibatches (64)"),
-        (["method=lfnd"], "no shipped demonstration set for env 'inverted_pendulum'"),
+        (["env=hopper", "method=lfnd"], "no shipped demonstration set for env 'hopper'"),
         (["method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
     ],
 )

@@ -39,6 +39,18 @@ def demos_cfg(policies, tmp_path, **kw):
     return DemosConfig(**base)
 
 
+def test_shipped_inverted_pendulum_set_loads_and_matches_its_card():
+    demos = load_demos("inverted_pendulum", 4, 1, 1000)
+    assert demos.num_trajectories == 10 and demos.noisy.sum() == 5
+    returns = demos.returns()
+    # The card (lfnd_jax/data/DEMOS.md): clean trajectories from the expert, noisy ones from the
+    # immature snapshot, which falls well before the time limit.
+    assert returns[~demos.noisy].min() > returns[demos.noisy].max()
+    np.testing.assert_allclose(demos.meta["trajectory_returns"], returns)
+    expert = load_policy(ROOT / "lfnd_jax/data/policies/inverted_pendulum/expert.msgpack")
+    assert expert.meta["eval_return"] > load_policy(ROOT / "lfnd_jax/data/policies/inverted_pendulum/immature.msgpack").meta["eval_return"]
+
+
 def test_pick_immature_is_closest_to_a_third():
     assert pick_immature([10.0, 100.0, 35.0, 60.0, 30.0], expert_index=1) == 2  # |35 - 100/3| < |30 - 100/3|
     assert pick_immature([5.0], expert_index=0) == 0

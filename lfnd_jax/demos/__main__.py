@@ -30,6 +30,7 @@ class DemosConfig:
     noise: str = "immature"  # immature | gaussian | random
     sigma: float = 0.3  # std of the gaussian noise model, in action units
     seed: int = 0
+    stochastic: bool = False  # sample the policies' actions; default: tanh of the mean, as evaluated
     episode_length: int = 1000
     expert: Optional[str] = None  # policy file; None: lfnd_jax/data/policies/<env>/expert.msgpack
     immature: Optional[str] = None  # policy file; None: .../<env>/immature.msgpack
@@ -49,7 +50,7 @@ def make_demos(cfg: DemosConfig):
                 f"{name} policy was trained for obs/action sizes {policy.meta['obs_size']}/{policy.meta['action_size']}, "
                 f"env {cfg.env} has {env.observation_size}/{env.action_size}"
             )
-    noisy = noise_source(cfg.noise, expert, immature, cfg.sigma, env.action_size)
+    noisy = noise_source(cfg.noise, expert, immature, cfg.sigma, env.action_size, cfg.stochastic)
     meta = dict(
         env=cfg.env,
         backend=cfg.backend,
@@ -59,11 +60,12 @@ def make_demos(cfg: DemosConfig):
         noise=cfg.noise,
         sigma=cfg.sigma if cfg.noise == "gaussian" else None,
         seed=cfg.seed,
+        stochastic=cfg.stochastic,
         expert=expert.meta,
         immature=None if immature is None else immature.meta,
     )
     demos = generate(
-        env, expert.act_fn(), noisy, cfg.num_trajectories, cfg.noise_ratio, jax.random.PRNGKey(cfg.seed), cfg.episode_length, meta
+        env, expert.act_fn(deterministic=not cfg.stochastic), noisy, cfg.num_trajectories, cfg.noise_ratio, jax.random.PRNGKey(cfg.seed), cfg.episode_length, meta
     )
     path = save_demos(demos, cfg.out or f"{cfg.env}_demos.npz")
     return demos, path

@@ -21,12 +21,14 @@ NOISE_MODELS = ("immature", "gaussian", "random")
 ActFn = Callable[[jax.Array, jax.Array], jax.Array]
 
 
-def noise_source(noise: str, expert: Policy, immature: Optional[Policy], sigma: float, action_size: int) -> ActFn:
+def noise_source(
+    noise: str, expert: Policy, immature: Optional[Policy], sigma: float, action_size: int, stochastic: bool = False
+) -> ActFn:
     """The `(obs, key) -> action` that produces the noisy trajectories."""
     if noise == "immature":
         if immature is None:
             raise ConfigError("noise=immature needs an immature policy (immature=PATH)")
-        return immature.act_fn()
+        return immature.act_fn(deterministic=not stochastic)
     if noise == "gaussian":
         if sigma <= 0:
             raise ConfigError(f"sigma must be > 0 for noise=gaussian, got {sigma}")
