@@ -65,3 +65,23 @@ def noisy_demos(pendulum_env, clean_demos):
     """4 expert + 4 poor trajectories, with ground-truth `noisy` flags (a 50%-noisy set)."""
     poor = collect(pendulum_env, poor_policy, jax.random.PRNGKey(2), 4, 1000)
     return concat(clean_demos, poor)
+
+
+def compiles_of_two_iterations(trainer, state) -> tuple[int, int]:
+    """Backend compiles (persistent cache off) during the first, and both, calls of the jitted
+    `trainer.iteration`: (1, 1) means one XLA program per iteration, compiled once."""
+    compiles = []
+    listener = lambda event, duration, **kw: compiles.append(event) if event == "/jax/core/compile/backend_compile_duration" else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    cache = jax.config.jax_enable_compilation_cache
+    jax.config.update("jax_enable_compilation_cache", False)
+    try:
+        iteration = jax.jit(trainer.iteration)
+        state, _ = iteration(state)
+        first = len(compiles)
+        state, metrics = iteration(state)
+        jax.block_until_ready(metrics)
+    finally:
+        jax.config.update("jax_enable_compilation_cache", cache)
+        jax.monitoring.unregister_event_duration_listener(listener)
+    return first, len(compiles)

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import PENDULUM
+from conftest import PENDULUM, compiles_of_two_iterations
 
 from lfnd_jax import Demonstrations, compose_config, make_train_fn, make_trainer
 from lfnd_jax.demos import collect
@@ -77,26 +77,7 @@ def test_one_training_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     cfg = compose_config(PENDULUM + ["method=lfnd"])
     trainer = make_trainer(cfg, pendulum_env, noisy_demos)
     state = jax.jit(trainer.init)(jax.random.key(0))
-    compiles = []
-    listener = lambda event, duration, **kw: compiles.append(event) if event == "/jax/core/compile/backend_compile_duration" else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
-        with _no_cache():
-            iteration = jax.jit(trainer.iteration)
-            state, _ = iteration(state)
-            first = len(compiles)
-            state, metrics = iteration(state)
-            jax.block_until_ready(metrics)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert first == 1, compiles
-    assert len(compiles) == 1, "the second iteration must not compile anything"
+    first, total = compiles_of_two_iterations(trainer, state)
+    assert first == 1, "the first iteration must compile exactly one program"
+    assert total == 1, "the second iteration must not compile anything"
 
-
-class _no_cache:
-    def __enter__(self):
-        self.old = jax.config.jax_enable_compilation_cache
-        jax.config.update("jax_enable_compilation_cache", False)
-
-    def __exit__(self, *exc):
-        jax.config.update("jax_enable_compilation_cache", self.old)

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
-from conftest import PENDULUM
+from conftest import PENDULUM, compiles_of_two_iterations
 from jax.flatten_util import ravel_pytree
 
 from lfnd_jax import compose_config, make_train_fn, make_trainer
@@ -324,19 +324,6 @@ def test_one_trpo_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     """Rollout, demo weights, CG, line search and the critic's epochs: one executable, compiled once."""
     trainer = make_trainer(compose_config(PENDULUM + ["algo=trpo", "method=lfnd"]), pendulum_env, noisy_demos)
     state = jax.jit(trainer.init)(jax.random.key(0))
-    compiles = []
-    listener = lambda event, duration, **kw: compiles.append(event) if event == "/jax/core/compile/backend_compile_duration" else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    cache = jax.config.jax_enable_compilation_cache
-    jax.config.update("jax_enable_compilation_cache", False)
-    try:
-        iteration = jax.jit(trainer.iteration)
-        state, _ = iteration(state)
-        first = len(compiles)
-        state, metrics = iteration(state)
-        jax.block_until_ready(metrics)
-    finally:
-        jax.config.update("jax_enable_compilation_cache", cache)
-        jax.monitoring.unregister_event_duration_listener(listener)
-    assert first == 1, compiles
-    assert len(compiles) == 1, "the second iteration must not compile anything"
+    first, total = compiles_of_two_iterations(trainer, state)
+    assert first == 1, "the first iteration must compile exactly one program"
+    assert total == 1, "the second iteration must not compile anything"

@@ -85,6 +85,14 @@ def loss_fn(
     return total, metrics
 
 
+def shuffled_minibatches(key: jax.Array, batch: Batch, num_minibatches: int) -> Batch:
+    """A random permutation of the samples, cut into [num_minibatches, size, ...] (remainder dropped)."""
+    n = batch.obs.shape[0]
+    size = n // num_minibatches
+    perm = jax.random.permutation(key, n)[: size * num_minibatches]
+    return jax.tree.map(lambda x: x[perm].reshape((num_minibatches, size) + x.shape[1:]), batch)
+
+
 def update(
     params: Params,
     opt_state: optax.OptState,
@@ -100,8 +108,6 @@ def update(
 
     Returns (params, opt_state, metrics averaged over all minibatch steps).
     """
-    n = batch.obs.shape[0]
-    mb_size = n // hp.num_minibatches
     grad_fn = jax.grad(loss_fn, has_aux=True)
 
     def sgd_step(carry, xs):
@@ -114,8 +120,7 @@ def update(
 
     def epoch(carry, epoch_key):
         perm_key, demo_key = jax.random.split(epoch_key)
-        perm = jax.random.permutation(perm_key, n)[: mb_size * hp.num_minibatches]
-        minibatches = jax.tree.map(lambda x: x[perm].reshape((hp.num_minibatches, mb_size) + x.shape[1:]), batch)
+        minibatches = shuffled_minibatches(perm_key, batch, hp.num_minibatches)
         num_demos = 1 if demos is None else demos.obs.shape[0]
         demo_idx = jax.random.randint(demo_key, (hp.num_minibatches, hp.demo_batch_size), 0, num_demos)
         return jax.lax.scan(sgd_step, carry, (minibatches, demo_idx))

@@ -35,7 +35,7 @@ from jax.flatten_util import ravel_pytree
 
 from lfnd_jax import distributions as dist
 from lfnd_jax import losses
-from lfnd_jax.algos.ppo import Batch, DemoBatch
+from lfnd_jax.algos.ppo import Batch, DemoBatch, shuffled_minibatches
 from lfnd_jax.networks import Networks, Params
 from lfnd_jax.normalize import RunningStats
 
@@ -235,9 +235,6 @@ def critic_update(
 ) -> tuple[dict, optax.OptState, jax.Array]:
     """`num_epochs` passes of shuffled minibatches of Adam on the value loss; the optimizer's
     state covers the value params only. Returns (value params, opt_state, mean value loss)."""
-    n = batch.obs.shape[0]
-    mb_size = n // hp.num_minibatches
-
     def value_loss(value_params, mb):
         return losses.value_loss(networks.values(params.replace(value=value_params), stats, mb.obs), mb.targets)
 
@@ -248,9 +245,7 @@ def critic_update(
         return (optax.apply_updates(value_params, updates), opt_state), loss
 
     def epoch(carry, epoch_key):
-        perm = jax.random.permutation(epoch_key, n)[: mb_size * hp.num_minibatches]
-        minibatches = jax.tree.map(lambda x: x[perm].reshape((hp.num_minibatches, mb_size) + x.shape[1:]), batch)
-        return jax.lax.scan(sgd_step, carry, minibatches)
+        return jax.lax.scan(sgd_step, carry, shuffled_minibatches(epoch_key, batch, hp.num_minibatches))
 
     (value_params, opt_state), loss = jax.lax.scan(epoch, (params.value, opt_state), jax.random.split(key, hp.num_epochs))
     return value_params, opt_state, loss.mean()
