@@ -38,12 +38,14 @@ def _fmt_duration(seconds: float) -> str:
 
 def progress_line(trainer: Trainer, eval_index: int, env_steps: int, sps: float, eta: float, m_iter: dict, m_eval: dict) -> str:
     """One line per evaluation: steps, SPS, eval return, training return, demo weights, ETA."""
+    finished = m_iter["train_episode_return"][np.isfinite(m_iter["train_episode_return"])]
+    train_return = finished.mean() if finished.size else float("nan")
     parts = [
         f"[eval {eval_index + 1}/{trainer.schedule.num_evals}]",
         f"steps {env_steps:,}",
         f"{sps:,.0f} SPS",
         f"eval return {m_eval['eval_return']:.1f} ± {m_eval['eval_return_std']:.1f}",
-        f"train return {np.nanmean(m_iter['train_episode_return']) if np.isfinite(m_iter['train_episode_return']).any() else float('nan'):.1f}",
+        f"train return {train_return:.1f}",
     ]
     if "demo_weight_mean" in m_iter:
         parts.append(
