@@ -53,6 +53,7 @@ class Trainer:
     iteration: Callable[[TrainState], tuple[TrainState, Metrics]]
     iterations: Callable[[TrainState], tuple[TrainState, Metrics]]  # iters_per_eval of them
     evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
+    evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # vmappable over snapshots
     chunk: Callable[[TrainState], tuple[TrainState, tuple[Metrics, Metrics]]]
     train: Callable[[jax.Array], tuple[TrainState, Metrics]]
 
@@ -187,16 +188,14 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         new_state = TrainState(params, opt_state, stats, env_state, key, state.iteration + 1)
         return new_state, metrics
 
-    def evaluate(state: TrainState) -> tuple[TrainState, Metrics]:
+    def evaluate_params(params: Params, stats: norm.RunningStats, key: jax.Array) -> Metrics:
         """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs."""
-        key, k_eval = jax.random.split(state.key)
-        state = state.replace(key=key)
-        env_state = jax.vmap(test_env.reset)(jax.random.split(k_eval, sched.num_eval_envs))
+        env_state = jax.vmap(test_env.reset)(jax.random.split(key, sched.num_eval_envs))
         step_fn = jax.vmap(test_env.step)
 
         def step(carry, _):
             env_state, ret, length, active = carry
-            loc, _ = networks.dist(state.params, state.normalizer, env_state.obs)
+            loc, _ = networks.dist(params, stats, env_state.obs)
             env_state = step_fn(env_state, jnp.tanh(loc))
             ret = ret + jnp.where(active, env_state.reward, 0.0)
             length = length + active
@@ -206,7 +205,12 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         zeros = jnp.zeros(sched.num_eval_envs)
         carry = (env_state, zeros, zeros, jnp.ones(sched.num_eval_envs, bool))
         (_, ret, length, _), _ = jax.lax.scan(step, carry, None, length=eval_steps)
-        return state, dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
+        return dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
+
+    def evaluate(state: TrainState) -> tuple[TrainState, Metrics]:
+        """`evaluate_params` on the state's policy, with a key drawn from the state."""
+        key, k_eval = jax.random.split(state.key)
+        return state.replace(key=key), evaluate_params(state.params, state.normalizer, k_eval)
 
     def iterations(state: TrainState) -> tuple[TrainState, Metrics]:
         return jax.lax.scan(lambda s, _: iteration(s), state, None, length=sched.iters_per_eval)
@@ -222,7 +226,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 
-    return Trainer(cfg, sched, networks, init, iteration, iterations, evaluate, chunk, train)
+    return Trainer(cfg, sched, networks, init, iteration, iterations, evaluate, evaluate_params, chunk, train)
 
 
 def make_train_fn(cfg: Any, env: Env, demos: Optional[Any] = None) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:

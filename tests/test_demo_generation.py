@@ -1,5 +1,6 @@
 """Expert/immature training and noisy demo-set generation (CPU, inverted_pendulum)."""
 
+import json
 import os
 import subprocess
 import sys
@@ -61,6 +62,14 @@ def test_expert_and_immature_files(policies):
     assert expert.meta["role"] == "expert" and immature.meta["role"] == "immature"
     assert expert.meta["eval_return"] >= immature.meta["eval_return"]
     assert expert.meta["obs_size"] == 4 and expert.meta["action_size"] == 1
+    # Every snapshot was evaluated in the one vmapped program; the files carry the best one's
+    # and the one closest to a third of it.
+    summary = json.loads((policies["expert"].parent / "run" / "summary.json").read_text())
+    returns = [s["eval_return"] for s in summary["snapshots"]]
+    assert len(returns) == summary["schedule"]["num_evals"] >= 2 and all(np.isfinite(returns))
+    assert expert.meta["eval_return"] == max(returns)
+    assert immature.meta["eval_return"] == returns[pick_immature(returns, returns.index(max(returns)))]
+    assert (policies["expert"].parent / "run" / "learning_curve.png").stat().st_size > 0
 
 
 def test_generation_is_deterministic_and_flags_the_noise(policies, tmp_path):

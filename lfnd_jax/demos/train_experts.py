@@ -1,24 +1,36 @@
 """`python -m lfnd_jax.demos.train_experts env=walker2d size=gpu [trainer overrides] [out=DIR]`.
 
-Trains an expert with our PPO (`method=rl` unless overridden) and keeps a policy snapshot at
-every evaluation. The expert is the snapshot with the best eval return; the immature policy is
-the snapshot whose eval return is closest to a third of the expert's (the paper's "immature
-agent"). Both are written as policy files to DIR (default `lfnd_jax/data/policies/<env>/`),
-with their eval returns in the files' meta; the training run directory goes to DIR/run.
+Trains an expert with our PPO (`method=rl` unless overridden) and keeps a policy snapshot after
+every one of the schedule's `num_evals` chunks. Training itself does not stop to evaluate: once
+it is done, all snapshots are evaluated together, `vmap`-ed in one program (`num_eval_envs`
+deterministic episodes each), because an episode of 1000 sequential steps costs the same wall
+time for one policy as for forty. The expert is the snapshot with the best eval return; the
+immature policy is the one whose eval return is closest to a third of the expert's (the paper's
+"immature agent"). Both are written as policy files to DIR (default
+`lfnd_jax/data/policies/<env>/`), their eval returns in the files' meta; DIR/run gets the
+resolved config, `summary.json` (schedule, timings, every snapshot's returns) and
+`learning_curve.png`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import sys
+import time
 from pathlib import Path
 from typing import Optional
 
 import jax
+import numpy as np
+from omegaconf import OmegaConf
 
-from lfnd_jax.config import ConfigError, compose_config
+from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
+from lfnd_jax.envs import make_env
 from lfnd_jax.policy_io import save_policy
-from lfnd_jax.train import policy_meta, run
+from lfnd_jax.train import plot_curve, policy_meta
+from lfnd_jax.trainer import make_trainer
 
 
 def pick_immature(returns: list[float], expert_index: int, fraction: float = 1 / 3) -> int:
@@ -28,29 +40,91 @@ def pick_immature(returns: list[float], expert_index: int, fraction: float = 1 /
     return min(candidates, key=lambda i: abs(returns[i] - target))
 
 
-def train_experts(overrides: list[str], out_dir: Optional[Path] = None) -> dict:
+def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=print) -> dict:
+    """Train, evaluate every snapshot, write expert.msgpack and immature.msgpack; return their paths."""
     if not any(o.startswith("method=") for o in overrides):
         overrides = ["method=rl"] + overrides
-    cfg = compose_config(overrides)
+    cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(config_lib.compose_config(overrides)))
+    sched = config_lib.schedule(cfg)
     out_dir = Path(out_dir or POLICY_DIR / cfg.env.name)
-    snapshots: list[dict] = []
+    run_dir = out_dir / "run"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+    env = make_env(cfg.env.name, cfg.env.backend)
+    trainer = make_trainer(cfg, env)
+    device = jax.devices()[0].device_kind
+    log(
+        f"train_experts: env={cfg.env.name} ({cfg.env.backend}) | {size_note} | device {device} | "
+        f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
+        f"{sched.num_evals} snapshots"
+    )
 
-    def keep(index, state, metrics):
-        policy, normalizer = jax.device_get((state.params.policy, state.normalizer))
-        snapshots.append(dict(policy=policy, normalizer=normalizer, **metrics))
-
-    _, summary = run(cfg, out_dir / "run", on_eval=keep)
-    returns = [s["eval_return"] for s in snapshots]
-    expert = max(range(len(returns)), key=returns.__getitem__)
-    immature = pick_immature(returns, expert)
-    written = {}
-    for role, index in (("expert", expert), ("immature", immature)):
-        snap = snapshots[index]
-        meta = policy_meta(
-            summary, role=role, env_steps=snap["env_steps"], eval_return=snap["eval_return"], eval_return_std=snap["eval_return_std"]
+    t0 = time.time()
+    state = jax.jit(trainer.init)(jax.random.key(cfg.seed))
+    iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
+    log(f"compiled in {time.time() - t0:.1f} s")
+    snapshots, chunks, train_time = [], [], 0.0
+    steps_per_chunk = sched.iters_per_eval * sched.env_steps_per_iter
+    for c in range(sched.num_evals):
+        t = time.time()
+        state, m_iter = iterations(state)
+        m_iter = jax.device_get(m_iter)
+        dt = time.time() - t
+        train_time += dt
+        snapshots.append(jax.device_get((state.params, state.normalizer)))
+        finished = m_iter["train_episode_return"][np.isfinite(m_iter["train_episode_return"])]
+        chunks.append(
+            dict(env_steps=(c + 1) * steps_per_chunk, sps=steps_per_chunk / dt, train_return=float(finished.mean()) if finished.size else None)
         )
-        written[role] = save_policy(out_dir / f"{role}.msgpack", snap["policy"], snap["normalizer"], meta)
-        print(f"{role}: snapshot at {snap['env_steps']:,} steps, eval return {snap['eval_return']:.1f} ± {snap['eval_return_std']:.1f} -> {written[role]}")
+        log(
+            f"[snapshot {c + 1}/{sched.num_evals}] steps {chunks[-1]['env_steps']:,} | {chunks[-1]['sps']:,.0f} SPS | "
+            f"train return {chunks[-1]['train_return'] if finished.size else float('nan'):.1f}"
+        )
+
+    t = time.time()
+    stacked = jax.tree.map(lambda *xs: np.stack(xs), *snapshots)
+    evaluate_all = jax.jit(jax.vmap(trainer.evaluate_params, in_axes=(0, 0, None)))
+    evals = jax.device_get(evaluate_all(*stacked, jax.random.key(cfg.seed + 1)))
+    eval_time = time.time() - t
+    for c, chunk in enumerate(chunks):
+        chunk.update({k: float(v[c]) for k, v in evals.items()})
+    returns = [chunk["eval_return"] for chunk in chunks]
+    log(f"evaluated {len(chunks)} snapshots × {sched.num_eval_envs} episodes in {eval_time:.1f} s: " + ", ".join(f"{r:.0f}" for r in returns))
+
+    summary = dict(
+        env=cfg.env.name,
+        backend=cfg.env.backend,
+        obs_size=env.observation_size,
+        action_size=env.action_size,
+        method=cfg.method.name,
+        algo=cfg.algo.name,
+        seed=cfg.seed,
+        device=device,
+        schedule=dataclasses.asdict(sched),
+        train_seconds=train_time,
+        train_sps=sched.num_iterations * sched.env_steps_per_iter / train_time,
+        eval_seconds=eval_time,
+        snapshots=chunks,
+    )
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    plot_curve(
+        run_dir / "learning_curve.png",
+        np.array([c["env_steps"] for c in chunks]),
+        np.array(returns),
+        np.array([c["eval_return_std"] for c in chunks]),
+        f"{cfg.env.name} · expert training ({cfg.algo.name}) · seed {cfg.seed}",
+        None,
+    )
+    expert = max(range(len(returns)), key=returns.__getitem__)
+    written = {}
+    for role, index in (("expert", expert), ("immature", pick_immature(returns, expert))):
+        params, normalizer = snapshots[index]
+        chunk = chunks[index]
+        meta = policy_meta(
+            summary, role=role, env_steps=chunk["env_steps"], eval_return=chunk["eval_return"], eval_return_std=chunk["eval_return_std"]
+        )
+        written[role] = save_policy(out_dir / f"{role}.msgpack", params.policy, normalizer, meta)
+        log(f"{role}: snapshot at {chunk['env_steps']:,} steps, eval return {chunk['eval_return']:.1f} ± {chunk['eval_return_std']:.1f} -> {written[role]}")
     return written
 
 
@@ -60,7 +134,7 @@ def main(argv: Optional[list] = None) -> int:
     overrides = [a for a in args if not a.startswith("out=")]
     try:
         train_experts(overrides, Path(out) if out else None)
-    except (ConfigError, DemoError) as err:
+    except (config_lib.ConfigError, DemoError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Train expert + immature policies and generate the default demo set (10 trajectories, noise
+# ratio 0.5, seed 0) for each named env, all envs at once on one accelerator (each process gets
+# an equal share of its memory; their GPU work interleaves).
+# Usage: experiments/make_demo_sets.sh OUT_DIR ENV [ENV ...] [-- TRAINER_OVERRIDE ...]
+# Writes OUT_DIR/ENV/{expert,immature}.msgpack, run/ (summary.json, learning_curve.png),
+# demos.npz and log.txt. Exit status: the number of envs that failed.
+set -u
+out=$1; shift
+envs=()
+while [ $# -gt 0 ] && [ "$1" != "--" ]; do envs+=("$1"); shift; done
+[ "${1:-}" = "--" ] && shift
+share=$(python3 -c "print(round(0.9 / ${#envs[@]}, 2))")
+for env in "${envs[@]}"; do
+  (
+    d=$out/$env
+    mkdir -p "$d"
+    export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
+    python3 -m lfnd_jax.demos.train_experts env="$env" "$@" out="$d" >"$d/log.txt" 2>&1 &&
+      python3 -m lfnd_jax.demos env="$env" seed=0 out="$d/demos.npz" \
+        expert="$d/expert.msgpack" immature="$d/immature.msgpack" >>"$d/log.txt" 2>&1
+    status=$?
+    echo "$env: exit $status"
+    exit $status
+  ) &
+done
+failed=0
+for job in $(jobs -p); do wait "$job" || failed=$((failed + 1)); done
+exit $failed
