@@ -44,10 +44,12 @@ def test_lfnd_run_prints_progress_and_writes_run_directory(tmp_path, noisy_demos
 
 
 def test_default_env_walker2d_mjx_starts(tmp_path):
-    """The README's main command on a tiny budget: walker2d on MJX, default method."""
-    out = cli("env=walker2d", "size=tiny", "size.episode_length=50", "num_timesteps=1280", "size.num_evals=1", f"run_dir={tmp_path}")
+    """The README's main command on a tiny budget: walker2d on MJX, default method (lfnd) with
+    the shipped demonstration set and no other argument."""
+    out = cli("env=walker2d", "size=tiny", "num_timesteps=1280", "size.num_evals=1", f"run_dir={tmp_path}")
     assert out.returncode == 0, out.stderr[-3000:]
-    assert "env=walker2d (mjx)" in out.stdout and "[eval 1/1]" in out.stdout
+    assert "env=walker2d (mjx)" in out.stdout and "method=lfnd" in out.stdout and "[eval 1/1]" in out.stdout
+    assert "demos: 10 trajectories" in out.stdout
     assert (tmp_path / "metrics.csv").exists()
 
 
@@ -58,7 +60,7 @@ def test_default_env_walker2d_mjx_starts(tmp_path):
         (["method=lfnd", "method.delta=0"], "method.delta must be > 0, got 0.0"),
         (["method=lfnd", "method.lam=-1"], "method.lam must be >= 0, got -1.0"),
         (["size.num_envs=3"], "size.num_envs (3) must divide size.batch_size * size.num_minibatches (64)"),
-        (["env=hopper", "method=lfnd"], "no shipped demonstration set for env 'hopper'"),
+        (["env=humanoidstandup", "method=lfnd"], "no shipped demonstration set for env 'humanoidstandup'"),
         (["method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
     ],
 )

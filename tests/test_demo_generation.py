@@ -11,6 +11,8 @@ import pytest
 from conftest import PENDULUM
 
 from lfnd_jax import load_demos
+from lfnd_jax.config import ENV_NAMES
+from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.demos.__main__ import DemosConfig, make_demos
 from lfnd_jax.demos.train_experts import pick_immature, train_experts
 from lfnd_jax.policy_io import load_policy
@@ -50,6 +52,29 @@ def test_shipped_inverted_pendulum_set_loads_and_matches_its_card():
     np.testing.assert_allclose(demos.meta["trajectory_returns"], returns)
     expert = load_policy(ROOT / "lfnd_jax/data/policies/inverted_pendulum/expert.msgpack")
     assert expert.meta["eval_return"] > load_policy(ROOT / "lfnd_jax/data/policies/inverted_pendulum/immature.msgpack").meta["eval_return"]
+
+
+@pytest.mark.parametrize(
+    "env_name",
+    [
+        name
+        if name != "humanoidstandup"
+        else pytest.param(name, marks=pytest.mark.xfail(raises=DemoError, strict=True, reason="expert not trained yet (issue 3)"))
+        for name in ENV_NAMES
+    ],
+)
+def test_every_env_ships_a_set_and_its_policies(env_name):
+    """`load_demos(name)` on an install: 10 trajectories, 5 from the immature policy, sized as
+    the env the source policies (shipped beside it) were trained on; the expert beats the
+    immature one."""
+    policies = {role: load_policy(POLICY_DIR / env_name / f"{role}.msgpack") for role in ("expert", "immature")}
+    sizes = policies["expert"].meta["obs_size"], policies["expert"].meta["action_size"]
+    demos = load_demos(env_name, *sizes, 1000)
+    assert demos.num_trajectories == 10 and demos.noisy.sum() == 5 and demos.meta["env"] == env_name
+    returns = demos.returns()
+    assert returns[~demos.noisy].mean() > returns[demos.noisy].mean()
+    assert policies["expert"].meta["eval_return"] > policies["immature"].meta["eval_return"]
+    assert demos.meta["expert"]["eval_return"] == policies["expert"].meta["eval_return"]
 
 
 def test_pick_immature_is_closest_to_a_third():

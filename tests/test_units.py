@@ -650,7 +650,7 @@ def test_compose_config_overrides(lfnd_cfg):
 
 def test_compose_config_defaults():
     cfg = C.to_train_config(C.compose_config([]))
-    assert (cfg.env.name, cfg.method.name, cfg.size.name, cfg.seed, cfg.num_timesteps) == ("walker2d", "rl", "auto", 0, None)
+    assert (cfg.env.name, cfg.method.name, cfg.size.name, cfg.seed, cfg.num_timesteps) == ("walker2d", "lfnd", "auto", 0, None)
 
 
 def _tiny(extra=()):

@@ -3,7 +3,7 @@ defaults:
   - config_schema
   - env: walker2d
   - algo: ppo
-  - method: rl
+  - method: lfnd
   - size: auto
   - _self_
   - override hydra/job_logging: disabled
