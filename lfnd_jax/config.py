@@ -106,6 +106,8 @@ class TrainConfig:
     num_timesteps: Optional[float] = None  # overrides the size preset and the env
     demos: Optional[str] = None  # a shipped set's name or a .npz path; None: the env's shipped set
     run_dir: Optional[str] = None  # None: Hydra's run directory (CLI) / no files (library)
+    checkpoint_every: int = 1  # save the whole train state every N evaluation chunks; 0: never
+    keep_checkpoints: int = 2  # how many of the latest checkpoints to keep
 
 
 @dataclass(frozen=True)
@@ -216,8 +218,17 @@ def validate(cfg: TrainConfig) -> None:
     _require(0 < a.backtrack_coef < 1, f"algo.backtrack_coef must be in (0, 1), got {a.backtrack_coef}")
     _require(a.value_learning_rate > 0, f"algo.value_learning_rate must be > 0, got {a.value_learning_rate}")
     _require(a.value_epochs >= 1, f"algo.value_epochs must be >= 1, got {a.value_epochs}")
-    if cfg.num_timesteps is not None:
-        _require(cfg.num_timesteps > 0, f"num_timesteps must be > 0, got {cfg.num_timesteps}")
+    for name, value in (("num_timesteps", cfg.num_timesteps), ("size.num_timesteps", cfg.size.num_timesteps)):
+        _require(value is None or value > 0, f"{name} must be > 0, got {value}")
+    _require(e.num_timesteps > 0, f"env.num_timesteps must be > 0, got {e.num_timesteps}")
+    _require(e.episode_length >= 1, f"env.episode_length must be >= 1, got {e.episode_length}")
+    _require(e.unroll_length >= 1, f"env.unroll_length must be >= 1, got {e.unroll_length}")
+    for name in ("episode_length", "unroll_length"):
+        value = getattr(cfg.size, name)
+        _require(value is None or value >= 1, f"size.{name} must be >= 1, got {value}")
+    _require(cfg.seed >= 0, f"seed must be >= 0, got {cfg.seed}")
+    _require(cfg.checkpoint_every >= 0, f"checkpoint_every must be >= 0 (0: no checkpoints), got {cfg.checkpoint_every}")
+    _require(cfg.keep_checkpoints >= 1, f"keep_checkpoints must be >= 1, got {cfg.keep_checkpoints}")
 
 
 def schedule(cfg: TrainConfig) -> Schedule:
@@ -258,3 +269,69 @@ def schedule(cfg: TrainConfig) -> Schedule:
         policy_hidden_sizes=tuple(s.policy_hidden_sizes or (32, 32, 32, 32)),
         value_hidden_sizes=tuple(s.value_hidden_sizes or (256, 256, 256, 256, 256)),
     )
+
+
+def group_options(group: str) -> tuple:
+    """The choices of a config group (`env`, `algo`, `method`, `size`): its `conf/<group>/*.yaml`."""
+    return tuple(sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml")))
+
+
+def _omegaconf_message(err: Exception) -> str:
+    """One line from a Hydra/OmegaConf error: what went wrong and the key it concerns."""
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
+
+    cause = err if isinstance(err, OmegaConfBaseException) else err.__cause__
+    if isinstance(cause, OmegaConfBaseException) and getattr(cause, "full_key", None):
+        if isinstance(cause, (ConfigKeyError, ConfigAttributeError)):
+            return f"unknown config key '{cause.full_key}' (python -m lfnd_jax.train --cfg job lists the keys)"
+        return f"{cause.full_key}: {str(cause.msg).splitlines()[0]}"
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    return "; ".join(lines[:2]) if lines else type(err).__name__
+
+
+def check_overrides(overrides: list) -> TrainConfig:
+    """Compose and validate CLI overrides as Hydra will, raising `ConfigError` with one line.
+
+    Group choices are checked against `conf/`; sweep (`-m`) values of other keys and `hydra.*`
+    overrides are left to Hydra. Returns the size-resolved config of the non-sweep overrides.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except HydraException as err:
+        raise ConfigError(f"cannot parse the arguments: {_omegaconf_message(err)}") from None
+    plain = []
+    for override in parsed:
+        key = override.key_or_group
+        if key == "hydra" or key.startswith(("hydra.", "hydra/")):
+            continue
+        sweep = override.is_sweep_override()
+        if key in ("env", "algo", "method", "size"):
+            for value in override.sweep_string_iterator() if sweep else [override.get_value_element_as_str()]:
+                _one_of(value, group_options(key), key)
+        if not sweep:
+            plain.append(override.input_line)
+    try:
+        cfg = to_train_config(compose_config(plain))
+    except (HydraException, OmegaConfBaseException) as err:
+        raise ConfigError(_omegaconf_message(err)) from None
+    cfg, _ = resolve_size(cfg)
+    schedule(cfg)
+    return cfg
+
+
+def load_run_config(run_dir: Any) -> TrainConfig:
+    """The resolved config a run wrote to RUN_DIR/config.yaml; `ConfigError` if there is none."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"run directory {run_dir} does not exist")
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{run_dir} is not a run directory: it has no config.yaml")
+    try:
+        return to_train_config(OmegaConf.load(path))
+    except Exception as err:  # YAML syntax, unknown keys, wrong types
+        raise ConfigError(f"{path} is not a lfnd_jax run config ({_omegaconf_message(err)})") from None

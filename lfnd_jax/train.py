@@ -21,9 +21,11 @@ from typing import Any, Callable, Optional
 
 import jax
 import numpy as np
+from brax.envs.base import Env
 from flax import serialization
 from omegaconf import OmegaConf
 
+from lfnd_jax import checkpoint, guard
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
@@ -96,20 +98,70 @@ def policy_meta(summary: dict, **extra) -> dict:
     return dict(hidden_sizes=list(summary["schedule"]["policy_hidden_sizes"]), **{k: summary[k] for k in keys}, **extra)
 
 
+class NonFiniteError(RuntimeError):
+    """Training produced a non-finite loss, gradient or parameter; the message says which, when,
+    and which checkpoint is the last good one."""
+
+
+def _chunk_rows(sched: config_lib.Schedule, e: int, m_iter: dict, m_eval: Optional[dict], upto: Optional[int] = None) -> list[dict]:
+    """metrics.csv rows of chunk `e` (eval columns filled on its last row); the first `upto`."""
+    rows = []
+    for i in range(sched.iters_per_eval if upto is None else upto):
+        it = e * sched.iters_per_eval + i + 1
+        row = {"iteration": it, "env_steps": it * sched.env_steps_per_iter}
+        row.update({k: float(v[i]) for k, v in m_iter.items()})
+        if m_eval is not None:
+            last = i == sched.iters_per_eval - 1
+            row.update({k: float(v) if last else "" for k, v in m_eval.items()})
+        rows.append(row)
+    return rows
+
+
+def _tensorboard(run_dir: Path, purge_step: Optional[int]):
+    """A TensorBoard writer on RUN_DIR/tb; `purge_step` hides events a resumed run rewrites."""
+    from tensorboardX import SummaryWriter
+
+    return SummaryWriter(str(run_dir / "tb"), purge_step=purge_step, flush_secs=30)
+
+
+def _log_scalars(writer, rows: list[dict], evaluation: Optional[dict]) -> None:
+    for row in rows:
+        for k, v in row.items():
+            if k not in ("iteration", "env_steps") and v != "":
+                writer.add_scalar(f"{'eval' if k.startswith('eval_') else 'train'}/{k}", v, row["env_steps"])
+    if evaluation is not None:
+        for k in ("sps", "train_time"):
+            writer.add_scalar(f"time/{k}", evaluation[k], evaluation["env_steps"])
+    writer.flush()
+
+
 def run(
     cfg: Any,
     run_dir: Optional[Path] = None,
     log=print,
     on_eval: Optional[Callable[[int, TrainState, dict], None]] = None,
+    resume: bool = False,
+    env_wrapper: Optional[Callable[[Env], Env]] = None,
 ) -> tuple[TrainState, dict]:
     """Train with progress output; write the run directory if `run_dir` is given.
 
     `on_eval(eval_index, state, eval_metrics)` runs on the host after each evaluation (e.g. to
-    keep policy snapshots); `state` is only valid during the call.
+    keep policy snapshots); `state` is only valid during the call. With a `run_dir`, the whole
+    train state and the loop's records are checkpointed every `cfg.checkpoint_every` chunks;
+    `resume=True` continues the run in `run_dir` from its latest checkpoint, giving the metrics
+    an uninterrupted run gives. `env_wrapper(env) -> env` wraps the env before training (a hook
+    for tests, e.g. fault injection). Raises `NonFiniteError` when the guard trips; the
+    poisoned state is not checkpointed.
     """
     cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(cfg))
     config_lib.schedule(cfg)  # validate before anything is built or compiled
+    if run_dir is not None and not resume and checkpoint.directory(run_dir).is_dir() and any(checkpoint.directory(run_dir).iterdir()):
+        raise config_lib.ConfigError(
+            f"{run_dir} already holds checkpoints: continue that run with resume={run_dir}, or pick another run_dir"
+        )
     env = make_env(cfg.env.name, cfg.env.backend)
+    if env_wrapper is not None:
+        env = env_wrapper(env)
     demos = resolve_demos(cfg, env)
     trainer = make_trainer(cfg, env, demos)
     sched = trainer.schedule
@@ -120,47 +172,106 @@ def run(
         f"{sched.num_evals} evals"
         + (f" | demos: {demos.num_trajectories} trajectories, {int(demos.lengths.sum())} instances" if demos else "")
     )
+    t0 = time.time()
+    key = jax.random.key(cfg.seed)
+    progress = {"evals_done": 0, "rows": [], "evals": [], "train_time": 0.0, "eval_time": 0.0}
+    state = mngr = writer = None
     if run_dir is not None:
         run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+        if not resume:
+            (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+        if cfg.checkpoint_every or checkpoint.directory(run_dir).is_dir():
+            mngr = checkpoint.manager(run_dir, cfg.keep_checkpoints)
+        latest = None if mngr is None or not resume else mngr.latest_step()
+        if latest is not None:
+            state, progress = checkpoint.restore(mngr, latest, jax.eval_shape(trainer.init, key))
+            log(f"resumed from {checkpoint.directory(run_dir) / str(latest)} ({progress['evals_done']}/{sched.num_evals} evals done)")
+        elif resume:
+            log(f"no checkpoint in {checkpoint.directory(run_dir)} yet: starting {run_dir} from the beginning")
+        first_step = (progress["evals_done"] * sched.iters_per_eval + 1) * sched.env_steps_per_iter
+        writer = _tensorboard(run_dir, first_step if resume else None)
+    try:
+        state, summary = _loop(cfg, trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0)
+    finally:
+        if mngr is not None:
+            mngr.wait_until_finished()
+            mngr.close()
+        if writer is not None:
+            writer.close()
+    if run_dir is not None:
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+        payload = {"params": state.params, "normalizer": state.normalizer}
+        (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
+        evals = summary["evals"]
+        meta = policy_meta(summary, env_steps=summary["env_steps"], eval_return=evals[-1]["eval_return"])
+        save_policy(run_dir / "final_policy.msgpack", state.params.policy, state.normalizer, meta)
+        plot_curve(
+            run_dir / "learning_curve.png",
+            np.array([r["env_steps"] for r in evals]),
+            np.array([r["eval_return"] for r in evals]),
+            np.array([r["eval_return_std"] for r in evals]),
+            f"{cfg.env.name} · {cfg.method.name} · {cfg.algo.name} · seed {cfg.seed}",
+            demos,
+        )
+        log(f"run directory: {run_dir}")
+    return state, {**summary, "rows": progress["rows"]}
 
-    t0 = time.time()
-    state = jax.jit(trainer.init)(jax.random.key(cfg.seed))
+
+def _loop(cfg, trainer: Trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0) -> tuple[TrainState, dict]:
+    """The chunks of `run` from `progress['evals_done']` on; returns the final state and summary."""
+    sched = trainer.schedule
+    if state is None:
+        state = jax.jit(trainer.init)(key)
     iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
     evaluate = jax.jit(trainer.evaluate, donate_argnums=0).lower(state).compile()
     log(f"compiled in {time.time() - t0:.1f} s")
 
-    rows: list[dict] = []
-    evals: list[dict] = []
-    train_time = eval_time = 0.0
-    for e in range(sched.num_evals):
+    rows, evals = progress["rows"], progress["evals"]
+    if run_dir is not None and rows:
+        _write_csv(run_dir / "metrics.csv", rows)  # drop rows of chunks after the checkpoint
+    for e in range(progress["evals_done"], sched.num_evals):
         t = time.time()
         state, m_iter = iterations(state)
         m_iter = jax.device_get(m_iter)
         dt = time.time() - t
+        bad = np.flatnonzero(m_iter[guard.METRIC])
+        if bad.size:
+            rows.extend(_chunk_rows(sched, e, m_iter, None, upto=int(bad[0]) + 1))
+            if run_dir is not None:
+                _write_csv(run_dir / "metrics.csv", rows)
+                _log_scalars(writer, rows[-int(bad[0]) - 1 :], None)
+            if mngr is not None:
+                mngr.wait_until_finished()
+            last = None if mngr is None or mngr.latest_step() is None else checkpoint.directory(run_dir) / str(mngr.latest_step())
+            what = guard.describe(m_iter[guard.METRIC][bad[0]], m_iter)
+            raise NonFiniteError(
+                f"non-finite {what} at iteration {e * sched.iters_per_eval + int(bad[0]) + 1}; "
+                f"last good checkpoint: {last or 'none'}"
+            )
         t = time.time()
         state, m_eval = evaluate(state)
         m_eval = jax.device_get(m_eval)
-        eval_time += time.time() - t
-        train_time += dt
+        progress["eval_time"] += time.time() - t
+        progress["train_time"] += dt
+        train_time, eval_time = progress["train_time"], progress["eval_time"]
         env_steps = (e + 1) * sched.iters_per_eval * sched.env_steps_per_iter
         sps = sched.iters_per_eval * sched.env_steps_per_iter / dt
         eta = (train_time + eval_time) / (e + 1) * (sched.num_evals - e - 1)
         log(progress_line(trainer, e, env_steps, sps, eta, m_iter, m_eval))
-        for i in range(sched.iters_per_eval):
-            it = e * sched.iters_per_eval + i + 1
-            row = {"iteration": it, "env_steps": it * sched.env_steps_per_iter}
-            row.update({k: float(v[i]) for k, v in m_iter.items()})
-            last = i == sched.iters_per_eval - 1
-            row.update({k: float(v) if last else "" for k, v in m_eval.items()})
-            rows.append(row)
+        chunk_rows = _chunk_rows(sched, e, m_iter, m_eval)
+        rows.extend(chunk_rows)
         evals.append({"env_steps": env_steps, "sps": sps, "train_time": train_time, **{k: float(v) for k, v in m_eval.items()}})
-        if on_eval is not None:
-            on_eval(e, state, evals[-1])
+        progress["evals_done"] = e + 1
         if run_dir is not None:
             _write_csv(run_dir / "metrics.csv", rows)
+            _log_scalars(writer, chunk_rows, evals[-1])
+        if mngr is not None and cfg.checkpoint_every and ((e + 1) % cfg.checkpoint_every == 0 or e + 1 == sched.num_evals):
+            checkpoint.save(mngr, (e + 1) * sched.iters_per_eval, state, progress)
+        if on_eval is not None:
+            on_eval(e, state, evals[-1])
 
     total_steps = sched.num_iterations * sched.env_steps_per_iter
+    train_time, eval_time = progress["train_time"], progress["eval_time"]
     log(
         f"done: {total_steps:,} env steps, {train_time:.1f} s training ({total_steps / train_time:,.0f} SPS), "
         f"{eval_time:.1f} s evaluating, {time.time() - t0:.1f} s in all"
@@ -181,23 +292,7 @@ def run(
         "train_sps": total_steps / train_time,
         "evals": evals,
     }
-    if run_dir is not None:
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-        payload = {"params": state.params, "normalizer": state.normalizer}
-        (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
-        meta = policy_meta(summary, env_steps=total_steps, eval_return=evals[-1]["eval_return"])
-        save_policy(run_dir / "final_policy.msgpack", state.params.policy, state.normalizer, meta)
-        steps = np.array([r["env_steps"] for r in evals])
-        plot_curve(
-            run_dir / "learning_curve.png",
-            steps,
-            np.array([r["eval_return"] for r in evals]),
-            np.array([r["eval_return_std"] for r in evals]),
-            f"{cfg.env.name} · {cfg.method.name} · {cfg.algo.name} · seed {cfg.seed}",
-            demos,
-        )
-        log(f"run directory: {run_dir}")
-    return state, {**summary, "rows": rows}
+    return state, summary
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -210,9 +305,34 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 
 def main(argv: Optional[list] = None) -> int:
-    """CLI entry point: Hydra composes `conf/config.yaml` with the overrides in `argv`."""
+    """CLI entry point: Hydra composes `conf/config.yaml` with the overrides in `argv`.
+
+    `resume=RUN_DIR` (alone) continues a run from its latest checkpoint with the config in
+    RUN_DIR/config.yaml. Exit codes: 2 bad input (one line on stderr), 3 non-finite training.
+    """
     import hydra
     from hydra.core.hydra_config import HydraConfig
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    resume = [a for a in args if a.startswith("resume=")]
+    try:
+        if resume:
+            others = [a for a in args if a not in resume]
+            if len(resume) > 1 or others:
+                raise config_lib.ConfigError(
+                    "resume=RUN_DIR takes the run's config from RUN_DIR/config.yaml and no other arguments; "
+                    f"drop: {' '.join(resume[1:] + others)}"
+                )
+            run_dir = Path(resume[0].split("=", 1)[1])
+            run(config_lib.load_run_config(run_dir), run_dir, resume=True)
+            return 0
+        config_lib.check_overrides([a for a in args if not a.startswith("-")])
+    except (config_lib.ConfigError, DemoError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except NonFiniteError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 3
 
     config_lib.register_configs()
     exit_code = {"value": 0}
@@ -225,8 +345,11 @@ def main(argv: Optional[list] = None) -> int:
         except (config_lib.ConfigError, DemoError) as err:
             print(f"error: {err}", file=sys.stderr)
             exit_code["value"] = 2
+        except NonFiniteError as err:
+            print(f"error: {err}", file=sys.stderr)
+            exit_code["value"] = 3
 
-    sys.argv = [sys.argv[0]] + list(sys.argv[1:] if argv is None else argv)
+    sys.argv = [sys.argv[0]] + args
     _main()
     return exit_code["value"]
 

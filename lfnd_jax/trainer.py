@@ -20,6 +20,7 @@ from flax import struct
 
 from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
+from lfnd_jax import guard
 from lfnd_jax import normalize as norm
 from lfnd_jax import rollout as rollout_lib
 from lfnd_jax import weighting
@@ -184,6 +185,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             episodes > 0, (tr.episode_return * tr.done).sum() / jnp.maximum(episodes, 1), jnp.nan
         )
         metrics["train_episodes"] = episodes
+        metrics[guard.METRIC] = guard.first_nonfinite(metrics, opt_state, params, stats)
         new_state = TrainState(params, opt_state, stats, env_state, key, state.iteration + 1)
         return new_state, metrics
 

@@ -13,6 +13,8 @@ seed: 0
 num_timesteps: null   # null: the size preset's budget, else the env's
 demos: null           # a shipped set's name or a .npz path; null: the env's shipped set
 run_dir: null         # null: Hydra's run directory below
+checkpoint_every: 1   # save the whole train state every N evaluation chunks (RUN_DIR/checkpoints); 0: never
+keep_checkpoints: 2   # keep the latest N checkpoints
 
 hydra:
   run:
