@@ -30,7 +30,7 @@ def directory(run_dir: Path) -> Path:
 
 def manager(run_dir: Path, keep: int = 2, create: bool = True) -> ocp.CheckpointManager:
     """An orbax `CheckpointManager` over `RUN_DIR/checkpoints` keeping the latest `keep`."""
-    options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create)
+    options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, cleanup_tmp_directories=True)
     return ocp.CheckpointManager(directory(run_dir), options=options, item_names=(STATE, HOST))
 
 
@@ -72,8 +72,8 @@ def restore(mngr: ocp.CheckpointManager, step: int, like: Any) -> tuple[Any, dic
 def restore_raw(run_dir: Path, step: Optional[int] = None) -> tuple[int, dict]:
     """The `state` item of checkpoint `step` (default: the latest) as nested dicts of NumPy
     arrays keyed by field name (`["params"]["policy"]`, `["normalizer"]`, ...), no config needed."""
-    mngr = manager(run_dir, create=False)
-    steps = mngr.all_steps()
+    mngr = manager(run_dir, create=False) if directory(run_dir).is_dir() else None
+    steps = mngr.all_steps() if mngr is not None else []
     if not steps:
         raise ConfigError(f"no checkpoints in {directory(run_dir)}")
     step = max(steps) if step is None else step

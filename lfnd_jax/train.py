@@ -179,7 +179,9 @@ def run(
     if run_dir is not None:
         run_dir.mkdir(parents=True, exist_ok=True)
         if not resume:
-            (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+            tmp = run_dir / "config.yaml.tmp"
+            tmp.write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+            tmp.replace(run_dir / "config.yaml")
         if cfg.checkpoint_every or checkpoint.directory(run_dir).is_dir():
             mngr = checkpoint.manager(run_dir, cfg.keep_checkpoints)
         latest = None if mngr is None or not resume else mngr.latest_step()
@@ -337,7 +339,7 @@ def main(argv: Optional[list] = None) -> int:
     config_lib.register_configs()
     exit_code = {"value": 0}
 
-    @hydra.main(config_path="conf", config_name="config", version_base="1.3")
+    @hydra.main(config_path=str(config_lib.CONF_DIR), config_name="config", version_base="1.3")
     def _main(cfg) -> None:
         run_dir = Path(cfg.run_dir) if cfg.run_dir else Path(HydraConfig.get().runtime.output_dir)
         try:
