@@ -124,7 +124,8 @@ def _tensorboard(run_dir: Path, purge_step: Optional[int]):
     return SummaryWriter(str(run_dir / "tb"), purge_step=purge_step, flush_secs=30)
 
 
-def _log_scalars(writer, rows: list[dict], evaluation: Optional[dict]) -> None:
+def _log_scalars(writer: Any, rows: list[dict], evaluation: Optional[dict]) -> None:
+    """Each row's metrics (`train/...`, `eval/...`) and the chunk's timing at its env steps."""
     for row in rows:
         for k, v in row.items():
             if k not in ("iteration", "env_steps") and v != "":
@@ -219,7 +220,20 @@ def run(
     return state, {**summary, "rows": progress["rows"]}
 
 
-def _loop(cfg, trainer: Trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0) -> tuple[TrainState, dict]:
+def _loop(
+    cfg: config_lib.TrainConfig,
+    trainer: Trainer,
+    env: Env,
+    run_dir: Optional[Path],
+    log: Callable[[str], None],
+    on_eval: Optional[Callable[[int, TrainState, dict], None]],
+    state: Optional[TrainState],
+    progress: dict,
+    mngr: Optional[checkpoint.ocp.CheckpointManager],
+    writer: Any,
+    key: jax.Array,
+    t0: float,
+) -> tuple[TrainState, dict]:
     """The chunks of `run` from `progress['evals_done']` on; returns the final state and summary."""
     sched = trainer.schedule
     if state is None:
@@ -328,7 +342,8 @@ def main(argv: Optional[list] = None) -> int:
             run_dir = Path(resume[0].split("=", 1)[1])
             run(config_lib.load_run_config(run_dir), run_dir, resume=True)
             return 0
-        config_lib.check_overrides([a for a in args if not a.startswith("-")])
+        if all(a in ("-m", "--multirun") for a in args if a.startswith("-")):  # other flags: Hydra's own
+            config_lib.check_overrides([a for a in args if not a.startswith("-")])
     except (config_lib.ConfigError, DemoError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

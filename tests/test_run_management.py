@@ -9,6 +9,7 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import PENDULUM
@@ -167,3 +168,17 @@ def test_evaluate_and_render(runs, tmp_path, capsys):
     system = json.loads(zlib.decompress(base64.b64decode(blob)))
     assert {"geoms", "states", "link_names"} <= set(system)
     assert len(system["states"]["x"]) >= 2
+
+
+def test_guard_names_the_first_nonfinite_quantity():
+    from lfnd_jax import guard
+
+    metrics = {"loss_total": jnp.ones(()), "loss_value": jnp.ones(()), "train_episode_return": jnp.asarray(jnp.nan)}
+    good, nan = {"w": jnp.ones(3)}, {"w": jnp.array([1.0, jnp.inf, 0.0])}
+    code = jax.jit(guard.first_nonfinite)
+    assert int(code(metrics, good, good, good)) == 0  # NaN outside the checked quantities is fine
+    assert guard.describe(code(metrics, nan, nan, good), metrics) == "gradients (optimiser state)"
+    assert guard.describe(code(metrics, good, good, nan), metrics) == "normalizer"
+    bad_loss = dict(metrics, loss_value=jnp.asarray(jnp.nan))
+    assert guard.describe(code(bad_loss, good, nan, good), bad_loss) == "loss_value"
+    assert guard.quantities(metrics)[:2] == ("loss_total", "loss_value")
