@@ -6,7 +6,8 @@ First two uninterrupted runs: the reference, and a second one, timed with the co
 warm (it must match the reference too). Then each trial starts the same run, SIGKILLs it after
 a random delay (uniform in 10-100% of the warm run's wall time), resumes it
 with `python -m lfnd_jax.train resume=RUN_DIR`, kills that too (`--kills` times in all), and
-lets the last resume finish. A trial passes if its `metrics.csv` and `final_params.msgpack` are
+lets the last resume finish (a process killed before it made its run directory is started
+again with the original command instead). A trial passes if its `metrics.csv` and `final_params.msgpack` are
 byte-identical to the reference's. Prints one line per trial and `N/N trials passed`; exit
 code 1 if any failed.
 """
@@ -88,7 +89,11 @@ def main() -> int:
                 os.kill(proc.pid, signal.SIGKILL)
                 proc.wait()
                 kills.append(f"killed at {delay:.1f} s (checkpoints {checkpoints(run_dir)})")
-            proc = start([f"resume={run_dir}"], log)
+            # What a job scheduler would rerun: resume once the run directory exists, else the
+            # original command (a kill during start-up can come before it is made).
+            resumable = (run_dir / "config.yaml").is_file()
+            proc = start([f"resume={run_dir}"] if resumable else opts.overrides + [f"run_dir={run_dir}"], log)
+            kills[-1] += "" if resumable else ", no run directory yet: restarted"
         code = proc.wait()
         same = identical(run_dir, reference)
         ok = code == 0 and same
