@@ -153,7 +153,7 @@ def test_evaluate_and_render(runs, tmp_path, capsys):
     full, *_ = runs
     assert evaluate.main([str(full), "episodes=3", "checkpoint=12"]) == 0
     out = capsys.readouterr().out
-    assert f"checkpoints/12: 3 deterministic episodes, return " in out and " ± " in out
+    assert "checkpoints/12: 3 deterministic episodes, return " in out and " ± " in out
     assert evaluate.main([str(full), "episodes=3", "checkpoint=5"]) == 2
     assert "no checkpoint 5" in capsys.readouterr().err
     page = tmp_path / "policy.html"
