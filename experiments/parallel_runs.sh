@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Several `python -m lfnd_jax.train` runs at once on one accelerator (each process gets an equal
+# share of its memory; their GPU work interleaves), then one results table of them all.
+# Usage: experiments/parallel_runs.sh OUT_DIR NAME:"OVERRIDES" [NAME:"OVERRIDES" ...] [-- COMMON ...]
+#   e.g. experiments/parallel_runs.sh out trpo:"algo=trpo method=rl" lfnd_trpo:"algo=trpo" -- env=walker2d size=gpu
+# Writes OUT_DIR/NAME/ (the run directory, log.txt) and OUT_DIR/results.{json,md}
+# (experiments/summarize.py). Exit status: the number of runs that failed.
+set -u
+out=$1; shift
+runs=()
+while [ $# -gt 0 ] && [ "$1" != "--" ]; do runs+=("$1"); shift; done
+[ "${1:-}" = "--" ] && shift
+share=$(python3 -c "print(round(0.9 / ${#runs[@]}, 2))")
+mkdir -p "$out"
+for spec in "${runs[@]}"; do
+  name=${spec%%:*}
+  read -r -a own <<<"${spec#*:}"
+  (
+    mkdir -p "$out/$name"
+    export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
+    python3 -m lfnd_jax.train "$@" "${own[@]}" run_dir="$out/$name" >"$out/$name/log.txt" 2>&1
+    status=$?
+    echo "$name: exit $status"
+    exit $status
+  ) &
+done
+failed=0
+for job in $(jobs -p); do wait "$job" || failed=$((failed + 1)); done
+python3 -m experiments.summarize "$out" || failed=$((failed + 1))
+exit $failed
