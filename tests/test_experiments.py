@@ -5,7 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from experiments.report import report
 from experiments.summarize import main as summarize
+from experiments.sweep import main as sweep_main
+from lfnd_jax import load_demos
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,3 +39,38 @@ def test_summarize_tables_final_max_and_curve_mean(tmp_path):
 def test_summarize_without_runs_is_one_clear_error(tmp_path):
     out = subprocess.run([sys.executable, "-m", "experiments.summarize", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
+
+
+def test_sweep_and_report_at_toy_size(tmp_path, capsys):
+    """Two weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
+    0.2 from the shipped pendulum policies; a rerun skips what is done; the report has both
+    tables and the figure."""
+    args = ["study=weighting", "variants=rl,linear10", "env=inverted_pendulum", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2"]
+    trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    assert sweep_main(args + trainer) == 0
+    group = tmp_path / "inverted_pendulum_ppo_nr0.2"
+    demos = load_demos(group / "demos_nr0.2_seed0.npz")
+    assert demos.num_trajectories == 10 and demos.noisy.sum() == 2
+    result = json.loads((group / "linear10.json").read_text())
+    assert np.asarray(result["eval_return"]).shape == (2, 2) and len(result["env_steps"]) == 2
+    assert np.asarray(result["demo_auroc"]).shape == (2, 2)
+    assert result["overrides"][-3:] == ["method=lfnd", "method.weighting=linear", "method.delta=10"]
+    assert "demo_auroc" not in json.loads((group / "rl.json").read_text())
+    capsys.readouterr()
+    assert sweep_main(args + trainer) == 0
+    assert capsys.readouterr().out.count("done before, skipped") == 2
+    text = report(tmp_path)
+    assert "## Table 1" in text and "## Table 2" in text and "| inverted_pendulum_ppo_nr0.2 |" in text
+    assert (tmp_path / "inverted_pendulum_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sweep_rejects_bad_options(capsys):
+    cases = [
+        (["study=bogus"], "unknown study 'bogus'; valid: table, weighting"),
+        (["study=table", "variants=rl,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
+        (["colour=blue"], "unknown sweep option 'colour=blue'"),
+        (["seeds=two"], "sweep option seeds: 'two' is not an integer"),
+    ]
+    for args, message in cases:
+        assert sweep_main(args) == 2
+        assert message in capsys.readouterr().err

@@ -1,0 +1,112 @@
+"""`python -m experiments.report DIR`: the paper's tables and figures from `experiments.sweep` results.
+
+For every group `DIR/<env>_<algo>[_nr<ratio>]/` of variant files, writes `DIR/<group>.png` (mean
+eval-return curve ± std over seeds per variant, with the demos' average return as a line: the
+paper's "Performance comparison" figures) and `DIR/report.md` with two tables in the paper's
+layout, groups as rows and variants as columns: Table 1, the mean eval return over the learning
+curve, and Table 2, the max eval return, each mean ± std over seeds; the best mean per row is
+bold.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def load_group(group_dir: Path) -> dict[str, dict]:
+    """The variant files of one group, by variant name, in the order they were written."""
+    files = sorted(group_dir.glob("*.json"), key=lambda p: p.stat().st_mtime)
+    return {r["variant"]: r for r in (json.loads(p.read_text()) for p in files)}
+
+
+def statistics(result: dict) -> dict[str, np.ndarray]:
+    """Per seed: mean over the curve (Table 1), max (Table 2) and final eval return."""
+    curves = np.asarray(result["eval_return"])
+    return dict(mean=curves.mean(axis=1), max=curves.max(axis=1), final=curves[:, -1])
+
+
+def table(groups: dict[str, dict[str, dict]], stat: str) -> str:
+    """Markdown: one row per group, one column per variant, `mean ± std` over seeds."""
+    variants = list(dict.fromkeys(v for g in groups.values() for v in g))
+    lines = ["| env, algo | " + " | ".join(variants) + " |", "|---" * (len(variants) + 1) + "|"]
+    for name, group in groups.items():
+        values = {v: statistics(r)[stat] for v, r in group.items()}
+        best = max(values, key=lambda v: values[v].mean()) if values else None
+        cells = []
+        for v in variants:
+            if v not in values:
+                cells.append("–")
+                continue
+            cell = f"{values[v].mean():.1f} ± {values[v].std():.1f}"
+            cells.append(f"**{cell}**" if v == best else cell)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot_group(path: Path, name: str, group: dict[str, dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for variant, r in group.items():
+        steps, curves = np.asarray(r["env_steps"]), np.asarray(r["eval_return"])
+        mean, std = curves.mean(axis=0), curves.std(axis=0)
+        ax.plot(steps, mean, label=variant)
+        ax.fill_between(steps, mean - std, mean + std, alpha=0.15)
+    demo_mean = next(iter(group.values()))["demo_return_mean"]
+    ax.axhline(demo_mean, color="k", ls="--", lw=1, label="demos (average)")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("eval return")
+    ax.set_title(name)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def report(out: Path) -> str:
+    """Write the figures and report.md for every group under `out`; return the markdown."""
+    groups = {d.name: load_group(d) for d in sorted(out.iterdir()) if d.is_dir()}
+    groups = {k: v for k, v in groups.items() if v}
+    if not groups:
+        raise FileNotFoundError(f"no sweep results under {out}")
+    for name, group in groups.items():
+        plot_group(out / f"{name}.png", name, group)
+    first = next(iter(next(iter(groups.values())).values()))
+    seeds = len(first["seeds"])
+    devices = sorted({r["device"] for g in groups.values() for r in g.values()})
+    revisions = sorted({r["git"] for g in groups.values() for r in g.values()})
+    steps = {name: f"{next(iter(g.values()))['env_steps'][-1]:,}" for name, g in groups.items()}
+    text = (
+        f"# Results ({seeds} seeds; device {', '.join(devices)}; git {', '.join(revisions)})\n\n"
+        "Env steps per run: " + ", ".join(f"{k} {v}" for k, v in steps.items()) + ".\n\n"
+        "## Table 1: mean eval return over the learning curve (mean ± std over seeds)\n\n"
+        + table(groups, "mean")
+        + "\n\n## Table 2: max eval return (mean ± std over seeds)\n\n"
+        + table(groups, "max")
+        + "\n"
+    )
+    (out / "report.md").write_text(text)
+    return text
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 1:
+        print("usage: python -m experiments.report DIR", file=sys.stderr)
+        return 2
+    try:
+        print(report(Path(argv[0])))
+    except FileNotFoundError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
