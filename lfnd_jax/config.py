@@ -19,8 +19,9 @@ CONF_DIR = Path(__file__).parent / "conf"
 ENV_NAMES = ("halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum", "walker2d")
 BACKENDS = ("mjx", "generalized", "positional", "spring")
 ALGO_NAMES = ("ppo", "trpo")
-METHOD_NAMES = ("rl", "lfnd", "lfnd_now")
-DEMO_METHODS = ("lfnd", "lfnd_now")
+METHOD_NAMES = ("rl", "lfnd", "lfnd_now", "il", "lba", "pofd")
+DEMO_METHODS = ("lfnd", "lfnd_now", "il", "lba", "pofd")  # methods that need demonstrations
+JOINT_METHODS = ("lfnd", "lfnd_now")  # methods whose policy loss is Eq. 1's l_d + lam * l_e
 WEIGHTINGS = ("one_zero", "linear", "log", "uniform")
 SIZE_NAMES = ("auto", "tiny", "cpu", "gpu")
 
@@ -74,7 +75,12 @@ class MethodConfig:
     weighting: str = "linear"  # one_zero | linear | log | uniform (Eqs. 5-7)
     delta: float = 10.0  # the linear form's delta (Eq. 6)
     lam: float = 1.0  # the trade-off lambda of Eq. 1: loss = l_d + lam * l_e
-    demo_batch_size: int = 1024  # demo instances drawn alongside each env minibatch
+    demo_batch_size: int = 1024  # demo instances per minibatch step (lfnd, lfnd_now; il and lba's BC)
+    pretrain_steps: int = 10000  # lba: Adam steps of behaviour cloning before RL
+    pofd_lambda: float = 0.1  # pofd: lambda_1 of r' = r - lambda_1 log D(s, a)
+    d_steps: int = 5  # pofd: discriminator Adam steps per iteration (minibatches of the rollout)
+    d_learning_rate: float = 3e-4  # pofd: the discriminator's Adam step size
+    d_hidden_sizes: List[int] = field(default_factory=lambda: [100, 100])  # pofd: discriminator MLP
 
 
 @dataclass
@@ -202,6 +208,14 @@ def validate(cfg: TrainConfig) -> None:
     _require(m.delta > 0, f"method.delta must be > 0, got {m.delta}")
     _require(m.lam >= 0, f"method.lam must be >= 0, got {m.lam}")
     _require(m.demo_batch_size > 0, f"method.demo_batch_size must be > 0, got {m.demo_batch_size}")
+    _require(m.pretrain_steps >= 0, f"method.pretrain_steps must be >= 0, got {m.pretrain_steps}")
+    _require(m.pofd_lambda >= 0, f"method.pofd_lambda must be >= 0, got {m.pofd_lambda}")
+    _require(m.d_steps >= 1, f"method.d_steps must be >= 1, got {m.d_steps}")
+    _require(m.d_learning_rate > 0, f"method.d_learning_rate must be > 0, got {m.d_learning_rate}")
+    _require(
+        len(m.d_hidden_sizes) >= 1 and all(h >= 1 for h in m.d_hidden_sizes),
+        f"method.d_hidden_sizes must be a non-empty list of sizes >= 1, got {list(m.d_hidden_sizes)}",
+    )
     _require(0 < e.discounting <= 1, f"env.discounting must be in (0, 1], got {e.discounting}")
     _require(e.reward_scaling > 0, f"env.reward_scaling must be > 0, got {e.reward_scaling}")
     _require(e.learning_rate > 0, f"env.learning_rate must be > 0, got {e.learning_rate}")

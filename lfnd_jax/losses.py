@@ -1,4 +1,4 @@
-"""Loss terms as plain functions of arrays (the paper's Eqs. 1, 2 and 4)."""
+"""Loss terms as plain functions of arrays (the paper's Eqs. 1, 2 and 4; the baselines' BC and POfD terms)."""
 
 from __future__ import annotations
 
@@ -31,6 +31,35 @@ def bc_loss(demo_log_prob: jax.Array, weights: jax.Array) -> jax.Array:
     independent of how many demonstrations there are, so lambda means the same for any set.
     """
     return jnp.mean(-weights * demo_log_prob)
+
+
+def imitation_loss(demo_log_prob: jax.Array) -> jax.Array:
+    """Behaviour cloning (IL, LbA's pre-training): mean over instances of -log pi(a*|s).
+
+    Eq. 2 with every weight 1, i.e. `bc_loss(demo_log_prob, 1)`: every demonstration counts alike.
+    """
+    return -jnp.mean(demo_log_prob)
+
+
+def discriminator_loss(agent_logits: jax.Array, demo_logits: jax.Array) -> jax.Array:
+    """POfD's discriminator objective (Kang et al. 2018), as a binary cross-entropy to minimise.
+
+    D(s, a) = sigmoid(logit) is the probability that (s, a) came from the agent: the loss is
+    -E_agent[log D] - E_demo[log(1 - D)] = mean softplus(-agent_logits) + mean softplus(demo_logits),
+    the log-sigmoid form so that no probability is ever rounded to 0 or 1.
+    """
+    return jnp.mean(jax.nn.softplus(-agent_logits)) + jnp.mean(jax.nn.softplus(demo_logits))
+
+
+def pofd_reward(reward: jax.Array, disc_logits: jax.Array, lam1: float, eps: float = 1e-6) -> jax.Array:
+    """POfD's reshaped reward (Kang et al. 2018): r' = r - lambda_1 * log D(s, a).
+
+    `D = sigmoid(disc_logits)` (the probability that the pair is the agent's), clipped into
+    [eps, 1 - eps] in log space, so the bonus -lambda_1 log D lies in [~0, lambda_1 * log(1/eps)]:
+    large where a pair looks like a demonstration, ~0 where it is plainly the agent's.
+    """
+    log_d = jnp.clip(jax.nn.log_sigmoid(disc_logits), jnp.log(eps), jnp.log1p(-eps))
+    return reward - lam1 * log_d
 
 
 def joint_loss(demo_loss: jax.Array, env_loss: jax.Array, lam: float) -> jax.Array:

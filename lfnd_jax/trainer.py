@@ -5,6 +5,12 @@ demo instance, the update on the joint loss (`algo=ppo`: all SGD epochs; `algo=t
 natural-gradient step and the critic's epochs) — is `Trainer.iteration`, a single XLA program
 when jitted. `Trainer.chunk` scans `iters_per_eval` iterations and evaluates; `Trainer.train`
 scans all chunks, so `jax.jit(jax.vmap(train))(keys)` trains several seeds in one program.
+
+Methods (`method=`, DESIGN.md section 3) differ in small per-method pieces picked once, when the
+trainer is built: what `init` adds (IL: demo observation statistics; LbA: behaviour-cloning
+pre-training; POfD: the discriminator), the reward the base algorithm sees (POfD reshapes it),
+the demo batch of the joint loss (LfND, LfND-noW) and, for IL, the whole iteration (behaviour
+cloning on the demos, no rollout).
 """
 
 from __future__ import annotations
@@ -21,9 +27,10 @@ from flax import struct
 from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
 from lfnd_jax import normalize as norm
+from lfnd_jax import pofd
 from lfnd_jax import rollout as rollout_lib
 from lfnd_jax import weighting
-from lfnd_jax.algos import ppo, trpo
+from lfnd_jax.algos import bc, ppo, trpo
 from lfnd_jax.envs import eval_env, training_env
 from lfnd_jax.networks import Networks, Params, make_networks
 
@@ -40,6 +47,8 @@ class TrainState:
     env_state: State
     key: jax.Array  # raw uint32 key
     iteration: jax.Array  # int32, iterations done
+    disc_params: Any = ()  # method=pofd: the discriminator's params; () (an empty pytree) otherwise
+    disc_opt_state: Any = ()  # method=pofd: the discriminator's Adam state; () otherwise
 
 
 @dataclass(frozen=True)
@@ -78,26 +87,10 @@ def _demo_setup(cfg: config_lib.TrainConfig, env: Env, demos, episode_length: in
     return demos_lib.instances(demos, cfg.env.discounting)
 
 
-def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
-    """Build the pure training functions for `cfg` (TrainConfig or Hydra config) on `env`.
-
-    `demos`: a `Demonstrations`, a shipped set's name or a `.npz` path; required by `lfnd` and
-    `lfnd_now`, ignored by `rl`.
-    """
-    cfg, _ = config_lib.resolve_size(config_lib.to_train_config(cfg))
-    sched = config_lib.schedule(cfg)
+def _base_algorithm(cfg: config_lib.TrainConfig, sched: config_lib.Schedule, lam: float):
+    """(update module, the params its Adam trains, its hyperparameters) for `algo=ppo|trpo`."""
     e, a, m = cfg.env, cfg.algo, cfg.method
-    inst = _demo_setup(cfg, env, demos, sched.episode_length)
-    form = "uniform" if m.name == "lfnd_now" else m.weighting
-
-    networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
-    # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
-    optimizer = optax.adam(a.value_learning_rate if a.name == "trpo" else e.learning_rate)
-    if a.max_grad_norm:
-        optimizer = optax.chain(optax.clip_by_global_norm(a.max_grad_norm), optimizer)
-    lam = m.lam if inst is not None else 1.0
     if a.name == "trpo":
-        algo, trained = trpo, lambda p: p.value
         hp = trpo.TRPOHyper(
             max_kl=a.max_kl,
             cg_damping=a.cg_damping,
@@ -111,29 +104,87 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             num_epochs=a.value_epochs,
             num_minibatches=sched.num_minibatches,
         )
-    else:
-        algo, trained = ppo, lambda p: p
-        hp = ppo.PPOHyper(
-            clip_eps=a.clip_eps,
-            value_cost=a.value_cost,
-            entropy_cost=e.entropy_cost,
-            lam=lam,
-            normalize_advantage=a.normalize_advantage,
-            num_epochs=e.num_updates_per_batch,
-            num_minibatches=sched.num_minibatches,
-            demo_batch_size=m.demo_batch_size,
-        )
+        return trpo, lambda p: p.value, hp
+    hp = ppo.PPOHyper(
+        clip_eps=a.clip_eps,
+        value_cost=a.value_cost,
+        entropy_cost=e.entropy_cost,
+        lam=lam,
+        normalize_advantage=a.normalize_advantage,
+        num_epochs=e.num_updates_per_batch,
+        num_minibatches=sched.num_minibatches,
+        demo_batch_size=m.demo_batch_size,
+    )
+    return ppo, lambda p: p, hp
+
+
+def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
+    """Build the pure training functions for `cfg` (TrainConfig or Hydra config) on `env`.
+
+    `demos`: a `Demonstrations`, a shipped set's name or a `.npz` path; required by every method
+    in `config.DEMO_METHODS` (all but `rl`), ignored by `rl`.
+    """
+    cfg, _ = config_lib.resolve_size(config_lib.to_train_config(cfg))
+    sched = config_lib.schedule(cfg)
+    e, a, m = cfg.env, cfg.algo, cfg.method
+    inst = _demo_setup(cfg, env, demos, sched.episode_length)
+    form = "uniform" if m.name == "lfnd_now" else m.weighting
+
+    networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
+    # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
+    optimizer = optax.adam(a.value_learning_rate if a.name == "trpo" else e.learning_rate)
+    if a.max_grad_norm:
+        optimizer = optax.chain(optax.clip_by_global_norm(a.max_grad_norm), optimizer)
+    lam = m.lam if m.name in config_lib.JOINT_METHODS else 1.0
+    algo, trained, hp = _base_algorithm(cfg, sched, lam)
+    # Behaviour cloning (IL, LbA's pre-training) trains the policy alone with its own Adam. IL's
+    # iteration takes as many Adam steps as the base algorithm's: PPO's epochs x minibatches,
+    # TRPO's critic epochs x minibatches (its only Adam steps; its policy takes one CG step).
+    bc_optimizer = optax.adam(e.learning_rate)
+    bc_steps = (a.value_epochs if a.name == "trpo" else e.num_updates_per_batch) * sched.num_minibatches
+    disc = pofd.make_discriminator(env.observation_size, env.action_size, m.d_hidden_sizes)
+    d_optimizer = optax.adam(m.d_learning_rate)
     train_env = training_env(env, sched.episode_length, e.action_repeat)
     test_env = eval_env(env, sched.episode_length, e.action_repeat)
     rollout_length = sched.num_unrolls * sched.unroll_length
     eval_steps = -(-sched.episode_length // e.action_repeat)
+    if m.name == "pofd" and m.d_steps > sched.num_envs * rollout_length:
+        raise config_lib.ConfigError(
+            f"method.d_steps ({m.d_steps}) must be <= the pairs of one rollout ({sched.num_envs * rollout_length})"
+        )
+
+    demo_pairs = () if inst is None else (inst.observations, inst.actions)
+
+    def demo_statistics() -> norm.RunningStats:
+        """Observation statistics of the demo states (IL's fixed normaliser, LbA's starting one)."""
+        return norm.update(norm.init(env.observation_size), inst.observations)
+
+    def init_il(state: TrainState) -> TrainState:
+        return state.replace(normalizer=demo_statistics(), opt_state=bc_optimizer.init(state.params.policy))
+
+    def init_lba(state: TrainState) -> TrainState:
+        """`pretrain_steps` of behaviour cloning; the base algorithm's Adam state starts fresh after."""
+        key, k_bc = jax.random.split(state.key)
+        stats = demo_statistics()
+        opt_state = bc_optimizer.init(state.params.policy)
+        params, _, _ = bc.update(
+            state.params, opt_state, bc_optimizer, networks, stats, *demo_pairs, k_bc, m.pretrain_steps, m.demo_batch_size
+        )
+        return state.replace(params=params, normalizer=stats, key=key)
+
+    def init_pofd(state: TrainState) -> TrainState:
+        key, k_disc = jax.random.split(state.key)
+        disc_params = disc.init(k_disc)
+        return state.replace(disc_params=disc_params, disc_opt_state=d_optimizer.init(disc_params), key=key)
+
+    method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd}.get(m.name, lambda state: state)
 
     def init(key: jax.Array) -> TrainState:
         key = raw_key(key)
         key, k_params, k_env = jax.random.split(key, 3)
         params = networks.init(k_params)
         env_state = jax.vmap(train_env.reset)(jax.random.split(k_env, sched.num_envs))
-        return TrainState(
+        state = TrainState(
             params=params,
             opt_state=optimizer.init(trained(params)),
             normalizer=norm.init(env.observation_size),
@@ -141,6 +192,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             key=key,
             iteration=jnp.zeros((), jnp.int32),
         )
+        return method_init(state)
 
     def demo_weights(params: Params, stats: norm.RunningStats):
         """Eqs. 5-7 for every demo instance; V is converted from the critic's scaled units."""
@@ -157,24 +209,48 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         )
         return ppo.DemoBatch(inst.observations, inst.actions, w), stats_out
 
-    def iteration(state: TrainState) -> tuple[TrainState, Metrics]:
+    def no_demos(params: Params, stats: norm.RunningStats) -> tuple[None, Metrics]:
+        return None, {}
+
+    demo_batch_fn = demo_weights if m.name in config_lib.JOINT_METHODS else no_demos
+
+    def env_reward(state: TrainState, stats: norm.RunningStats, tr: rollout_lib.Transition, key: jax.Array):
+        return tr.reward, state, {}
+
+    def pofd_reward(state: TrainState, stats: norm.RunningStats, tr: rollout_lib.Transition, key: jax.Array):
+        """Train D on this rollout's pairs vs the demos, then reshape the reward with the new D
+        (Kang et al.'s order). Returns (raw-unit reward [T, B], state with the new D, metrics)."""
+        actions = jnp.tanh(tr.raw_action)
+        flat = lambda x: x.reshape((-1, x.shape[-1]))
+        agent_pairs = (flat(tr.obs), flat(actions))
+        disc_params, disc_opt_state, d_loss = pofd.update(
+            disc, state.disc_params, state.disc_opt_state, d_optimizer, stats, agent_pairs, demo_pairs, key, m.d_steps
+        )
+        reward, metrics = pofd.reshape_reward(disc, disc_params, stats, tr.obs, actions, tr.reward, m.pofd_lambda)
+        metrics.update(
+            disc_loss=d_loss, disc_demo_prob=jax.nn.sigmoid(disc.logits(disc_params, stats, *demo_pairs)).mean()
+        )
+        return reward, state.replace(disc_params=disc_params, disc_opt_state=disc_opt_state), metrics
+
+    shape_reward = pofd_reward if m.name == "pofd" else env_reward
+
+    def rl_iteration(state: TrainState) -> tuple[TrainState, Metrics]:
+        """Rollout, statistics, (reshaped) reward, GAE, (demo weights), the base algorithm's update."""
         key, k_roll, k_update = jax.random.split(state.key, 3)
         env_state, tr = rollout_lib.rollout(
             train_env, networks, state.params, state.normalizer, state.env_state, k_roll, rollout_length
         )
         stats = norm.update(state.normalizer, tr.obs)
+        reward, state, metrics = shape_reward(state, stats, tr, jax.random.fold_in(k_update, 1))
         values = networks.values(state.params, stats, tr.obs)
         next_values = networks.values(state.params, stats, tr.next_obs)
         advantages, targets = rollout_lib.gae(
-            tr.reward * e.reward_scaling, values, next_values, tr.done, tr.truncation, e.discounting, a.gae_lambda
+            reward * e.reward_scaling, values, next_values, tr.done, tr.truncation, e.discounting, a.gae_lambda
         )
         flat = lambda x: x.reshape((-1,) + x.shape[2:])
         batch = ppo.Batch(flat(tr.obs), flat(tr.raw_action), flat(tr.log_prob), flat(advantages), flat(targets))
-        metrics: Metrics = {}
-        demo_batch = None
-        if inst is not None:
-            demo_batch, demo_metrics = demo_weights(state.params, stats)
-            metrics.update(demo_metrics)
+        demo_batch, demo_metrics = demo_batch_fn(state.params, stats)
+        metrics.update(demo_metrics)
         params, opt_state, loss_metrics = algo.update(
             state.params, state.opt_state, optimizer, networks, stats, hp, batch, demo_batch, k_update
         )
@@ -184,8 +260,27 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             episodes > 0, (tr.episode_return * tr.done).sum() / jnp.maximum(episodes, 1), jnp.nan
         )
         metrics["train_episodes"] = episodes
-        new_state = TrainState(params, opt_state, stats, env_state, key, state.iteration + 1)
+        new_state = state.replace(
+            params=params, opt_state=opt_state, normalizer=stats, env_state=env_state, key=key, iteration=state.iteration + 1
+        )
         return new_state, metrics
+
+    def il_iteration(state: TrainState) -> tuple[TrainState, Metrics]:
+        """IL: `bc_steps` Adam steps of behaviour cloning; no rollout, no env reward, no critic.
+
+        The env state is carried untouched; the curves' x-axis stays the schedule's env steps so
+        IL's iterations line up with the other methods' (IL itself interacts with nothing).
+        """
+        key, k_bc = jax.random.split(state.key)
+        params, opt_state, nll = bc.update(
+            state.params, state.opt_state, bc_optimizer, networks, state.normalizer, *demo_pairs, k_bc, bc_steps, m.demo_batch_size
+        )
+        metrics = dict(
+            loss_total=nll, loss_demo=nll, train_episode_return=jnp.asarray(jnp.nan), train_episodes=jnp.zeros(())
+        )
+        return state.replace(params=params, opt_state=opt_state, key=key, iteration=state.iteration + 1), metrics
+
+    iteration = il_iteration if m.name == "il" else rl_iteration
 
     def evaluate(state: TrainState) -> tuple[TrainState, Metrics]:
         """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs."""
