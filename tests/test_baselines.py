@@ -1,0 +1,226 @@
+"""The paper's baselines (issue 5): IL, LbA and POfD next to RL, LfND and LfND-noW.
+
+Unit tests check the new loss terms against hand-computed values and LbA's pre-training; then
+every (method x algo) pair trains 2 seeds as `jax.jit(jax.vmap(train_fn))` for 2 iterations on
+inverted_pendulum. Those programs are compiled with XLA's backend optimisation off (FAST_COMPILE):
+it halves the CPU compile time (measured ~32 s -> ~17 s per program on 2 cores) and changes no
+semantics, only how fast the code runs, which these tests do not measure.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+from conftest import PENDULUM, compiles_of_two_iterations
+
+from lfnd_jax import compose_config, losses, make_train_fn, make_trainer, pofd
+from lfnd_jax import config as C
+from lfnd_jax import normalize as norm
+from lfnd_jax.algos import bc
+from lfnd_jax.demos import collect, instances
+
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+# 600 steps at 320 steps per iteration (size=tiny, unroll 5): 2 iterations, one evaluation.
+SMOKE = PENDULUM + ["num_timesteps=600", "size.num_evals=1", "method.pretrain_steps=50"]
+METHODS = {
+    "rl": ["method=rl"],
+    "lfnd_linear": ["method=lfnd", "method.weighting=linear"],
+    "lfnd_one_zero": ["method=lfnd", "method.weighting=one_zero"],
+    "lfnd_log": ["method=lfnd", "method.weighting=log"],
+    "lfnd_now": ["method=lfnd_now"],
+    "il": ["method=il"],
+    "lba": ["method=lba"],
+    "pofd": ["method=pofd"],
+}
+
+
+def train_seeds(cfg, env, demos, keys):
+    """Run `jax.jit(jax.vmap(train_fn))` on `keys`, compiled with FAST_COMPILE: (states, metrics)."""
+    train = jax.jit(jax.vmap(make_train_fn(cfg, env, demos))).lower(keys).compile(compiler_options=FAST_COMPILE)
+    return train(keys)
+
+
+# ----------------------------------------------------------------------------------------------
+# Loss terms, by hand
+# ----------------------------------------------------------------------------------------------
+
+
+def test_discriminator_loss_hand_computed():
+    # D = sigmoid(logit): agent pairs at D = 0.5 and 0.75, demo pairs at D = 0.5 and 0.25.
+    agent, demo = jnp.array([0.0, np.log(3.0)]), jnp.array([0.0, -np.log(3.0)])
+    expected = -(np.log(0.5) + np.log(0.75)) / 2 - (np.log(1 - 0.5) + np.log(1 - 0.25)) / 2  # = ln(8/3)
+    np.testing.assert_allclose(losses.discriminator_loss(agent, demo), expected, rtol=1e-6)
+    np.testing.assert_allclose(expected, np.log(8 / 3), rtol=1e-12)
+    # Confident and right costs ~0; confident and wrong costs ~|logit|, finite (no log(0)).
+    np.testing.assert_allclose(losses.discriminator_loss(jnp.array([50.0]), jnp.array([-50.0])), 0.0, atol=1e-6)
+    np.testing.assert_allclose(losses.discriminator_loss(jnp.array([-50.0]), jnp.array([50.0])), 100.0, rtol=1e-6)
+
+
+def test_pofd_reward_hand_computed():
+    reward = jnp.array([1.0, 1.0, 1.0, 2.0])
+    logits = jnp.array([0.0, np.log(3.0), -100.0, 100.0])  # D = 0.5, 0.75, ~0 (clipped), ~1 (clipped)
+    shaped = losses.pofd_reward(reward, logits, 0.1)
+    expected = [1 + 0.1 * np.log(2.0), 1 + 0.1 * np.log(4 / 3), 1 + 0.1 * np.log(1e6), 2 + 0.1 * 1e-6]
+    np.testing.assert_allclose(shaped, expected, rtol=1e-6)
+    np.testing.assert_array_equal(losses.pofd_reward(reward, logits, 0.0), reward)
+
+
+def test_imitation_loss_is_bc_loss_with_uniform_weights():
+    np.testing.assert_allclose(losses.imitation_loss(jnp.array([-1.0, -2.0, -3.0])), 2.0)
+    log_prob = jax.random.normal(jax.random.PRNGKey(0), (37,)) - 2.0
+    np.testing.assert_allclose(losses.imitation_loss(log_prob), losses.bc_loss(log_prob, jnp.ones(37)), rtol=1e-6)
+
+
+def test_discriminator_steps_separate_agent_from_demo_pairs():
+    """Agent pairs around +1, demo pairs around -1: a few Adam steps make D tell them apart."""
+    disc = pofd.make_discriminator(3, 2, (16,))
+    k1, k2, k3, k4 = jax.random.split(jax.random.PRNGKey(0), 4)
+    agent = (jax.random.normal(k1, (256, 3)) + 1.0, jnp.full((256, 2), 0.5))
+    demos = (jax.random.normal(k2, (64, 3)) - 1.0, jnp.full((64, 2), -0.5))
+    stats = norm.update(norm.init(3), jnp.concatenate([agent[0], demos[0]]))
+    params = disc.init(k3)
+    optimizer = optax.adam(1e-2)
+    before = losses.discriminator_loss(disc.logits(params, stats, *agent), disc.logits(params, stats, *demos))
+    new, _, mean_loss = jax.jit(lambda p, k: pofd.update(disc, p, optimizer.init(p), optimizer, stats, agent, demos, k, 20))(
+        params, k4
+    )
+    after = losses.discriminator_loss(disc.logits(new, stats, *agent), disc.logits(new, stats, *demos))
+    assert after < 0.5 * before and np.isfinite(mean_loss)
+    assert jax.nn.sigmoid(disc.logits(new, stats, *agent)).mean() > 0.8
+    assert jax.nn.sigmoid(disc.logits(new, stats, *demos)).mean() < 0.2
+
+
+# ----------------------------------------------------------------------------------------------
+# Config
+# ----------------------------------------------------------------------------------------------
+
+
+def test_baseline_configs_compose():
+    m = C.to_train_config(compose_config(["method=lba"])).method
+    assert (m.name, m.pretrain_steps) == ("lba", 10000)
+    m = C.to_train_config(compose_config(["method=pofd"])).method
+    assert (m.name, m.pofd_lambda, m.d_steps, m.d_learning_rate, list(m.d_hidden_sizes)) == ("pofd", 0.1, 5, 3e-4, [100, 100])
+    assert C.to_train_config(compose_config(["method=il"])).method.name == "il"
+    assert {"il", "lba", "pofd"} <= set(C.DEMO_METHODS) and "rl" not in C.DEMO_METHODS
+
+
+@pytest.mark.parametrize(
+    "field, value, pattern",
+    [
+        ("name", "gail", r"unknown method 'gail'; valid: rl, lfnd, lfnd_now, il, lba, pofd"),
+        ("pretrain_steps", -1, r"method\.pretrain_steps must be >= 0"),
+        ("pofd_lambda", -0.1, r"method\.pofd_lambda must be >= 0"),
+        ("d_steps", 0, r"method\.d_steps must be >= 1"),
+        ("d_learning_rate", 0.0, r"method\.d_learning_rate must be > 0"),
+        ("d_hidden_sizes", [], r"method\.d_hidden_sizes must be a non-empty list"),
+    ],
+)
+def test_baseline_config_rejects(field, value, pattern):
+    cfg = C.to_train_config(compose_config(["method=pofd"]))
+    with pytest.raises(C.ConfigError, match=pattern):
+        C.validate(dataclasses.replace(cfg, method=dataclasses.replace(cfg.method, **{field: value})))
+
+
+@pytest.mark.parametrize("method", ["il", "lba", "pofd"])
+def test_baselines_need_demos(pendulum_env, method):
+    with pytest.raises(C.ConfigError, match=f"method={method} needs demonstrations"):
+        make_trainer(compose_config(PENDULUM + [f"method={method}"]), pendulum_env, None)
+
+
+def test_pofd_rejects_more_discriminator_steps_than_pairs(pendulum_env, clean_demos):
+    with pytest.raises(C.ConfigError, match=r"method\.d_steps \(100000\) must be <= the pairs of one rollout \(320\)"):
+        make_trainer(compose_config(PENDULUM + ["method=pofd", "method.d_steps=100000"]), pendulum_env, clean_demos)
+
+
+# ----------------------------------------------------------------------------------------------
+# LbA's pre-training
+# ----------------------------------------------------------------------------------------------
+
+
+def test_lba_pretraining_lowers_demo_nll(pendulum_env, clean_demos):
+    """Same key: rl's init is LbA's before pre-training (same networks, same critic)."""
+    key = jax.random.key(0)
+    lba_cfg = lambda steps: compose_config(PENDULUM + ["method=lba", f"method.pretrain_steps={steps}"])
+    lba = make_trainer(lba_cfg(200), pendulum_env, clean_demos)
+    rl = make_trainer(compose_config(PENDULUM + ["method=rl"]), pendulum_env)
+    lba_state, rl_state = jax.jit(lba.init)(key), jax.jit(rl.init)(key)
+    inst = instances(clean_demos, 0.97)
+    # LbA's normaliser starts as the demo states' statistics.
+    np.testing.assert_allclose(lba_state.normalizer.mean, inst.observations.mean(0), rtol=1e-4, atol=1e-5)
+    assert lba_state.normalizer.count == inst.observations.shape[0]
+    nll = lambda params: float(bc.demo_nll(params, lba.networks, lba_state.normalizer, inst.observations, inst.actions))
+    before, after = nll(rl_state.params), nll(lba_state.params)
+    assert after < before - 0.25, (before, after)
+    for a, b in zip(jax.tree.leaves(lba_state.params.value), jax.tree.leaves(rl_state.params.value)):
+        np.testing.assert_array_equal(a, b)
+    # Zero pre-training steps: exactly rl's initial policy.
+    untrained = jax.jit(make_trainer(lba_cfg(0), pendulum_env, clean_demos).init)(key)
+    for a, b in zip(jax.tree.leaves(untrained.params), jax.tree.leaves(rl_state.params)):
+        np.testing.assert_array_equal(a, b)
+
+
+# ----------------------------------------------------------------------------------------------
+# Every (method x algo): jit(vmap(train_fn)) over 2 seeds, 2 iterations
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("algo", ["ppo", "trpo"])
+@pytest.mark.parametrize("method", list(METHODS))
+def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, method, algo):
+    cfg = compose_config(SMOKE + METHODS[method] + [f"algo={algo}"])
+    keys = jax.random.split(jax.random.key(0), 2)
+    state, metrics = train_seeds(cfg, pendulum_env, None if method == "rl" else noisy_demos, keys)
+    it, ev = jax.device_get(metrics["iteration"]), jax.device_get(metrics["eval"])
+    assert ev["eval_return"].shape == (2, 1) and np.isfinite(ev["eval_return"]).all() and (ev["eval_return"] > 0).all()
+    for name, values in it.items():
+        assert values.shape == (2, 2), name
+        if name != "train_episode_return":  # NaN where no training episode ended
+            assert np.isfinite(values).all(), name
+    assert not np.array_equal(it["loss_total"][0], it["loss_total"][1])
+    np.testing.assert_array_equal(state.iteration, 2)
+    if method == "il":
+        np.testing.assert_array_equal(it["train_episodes"], 0)  # no rollout
+        assert set(it) == {"loss_total", "loss_demo", "train_episode_return", "train_episodes"}
+    else:
+        assert (it["train_episodes"] > 0).any()
+    assert ("demo_weight_mean" in it) == method.startswith("lfnd")
+    if method == "lfnd_now":
+        np.testing.assert_array_equal(it["demo_weight_mean"], 1.0)
+    if method == "pofd":
+        for name in ("disc_agent_prob", "disc_demo_prob"):
+            assert ((it[name] > 0) & (it[name] < 1)).all(), name
+        # -lambda_1 log D >= 0 and ~ lambda_1 log 2 while D is still ~ 1/2.
+        assert ((it["pofd_bonus_mean"] > 0) & (it["pofd_bonus_mean"] < 0.1 * np.log(1e6))).all()
+        assert jax.tree.leaves(state.disc_params) and jax.tree.leaves(state.disc_opt_state)
+    else:
+        assert state.disc_params == () and state.disc_opt_state == ()
+
+
+def test_one_pofd_iteration_is_one_xla_program(pendulum_env, noisy_demos):
+    """Rollout, discriminator steps, reshaped reward and the PPO epochs: one executable, compiled once."""
+    trainer = make_trainer(compose_config(PENDULUM + ["method=pofd"]), pendulum_env, noisy_demos)
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    assert compiles_of_two_iterations(trainer, state) == (1, 1)
+
+
+# ----------------------------------------------------------------------------------------------
+# IL learns from clean demos
+# ----------------------------------------------------------------------------------------------
+
+
+def test_il_learns_from_clean_demos(pendulum_env, clean_demos):
+    """20 iterations x 16 Adam steps of BC on the clean pendulum demos balance the pole for long."""
+    uniform = lambda obs, k: jax.random.uniform(k, (1,), minval=-1, maxval=1)
+    random_return = float(collect(pendulum_env, uniform, jax.random.PRNGKey(3), 8, 1000).returns().mean())
+    cfg = compose_config(PENDULUM + ["method=il", "num_timesteps=6400", "size.num_evals=2"])
+    keys = jax.random.split(jax.random.key(0), 2)
+    _, metrics = train_seeds(cfg, pendulum_env, clean_demos, keys)
+    returns = jax.device_get(metrics["eval"]["eval_return"])
+    nll = jax.device_get(metrics["iteration"]["loss_demo"])
+    assert random_return < 30
+    assert (returns[:, -1] > 10 * random_return).all(), (returns, random_return)
+    assert returns[:, -1].mean() > 400, returns  # measured: 1000 (the episode limit) for 4 of 4 seeds
+    assert (nll[:, -1] < nll[:, 0]).all()
