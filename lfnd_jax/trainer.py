@@ -168,7 +168,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         stats = demo_statistics()
         opt_state = bc_optimizer.init(state.params.policy)
         params, _, _ = bc.update(
-            state.params, opt_state, bc_optimizer, networks, stats, *demo_pairs, k_bc, m.pretrain_steps, m.demo_batch_size
+            state.params, opt_state, bc_optimizer, networks, stats, *demo_pairs, k_bc, m.pretrain_steps,
+            m.demo_batch_size,
         )
         return state.replace(params=params, normalizer=stats, key=key)
 
@@ -261,7 +262,12 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         )
         metrics["train_episodes"] = episodes
         new_state = state.replace(
-            params=params, opt_state=opt_state, normalizer=stats, env_state=env_state, key=key, iteration=state.iteration + 1
+            params=params,
+            opt_state=opt_state,
+            normalizer=stats,
+            env_state=env_state,
+            key=key,
+            iteration=state.iteration + 1,
         )
         return new_state, metrics
 
@@ -273,7 +279,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         """
         key, k_bc = jax.random.split(state.key)
         params, opt_state, nll = bc.update(
-            state.params, state.opt_state, bc_optimizer, networks, state.normalizer, *demo_pairs, k_bc, bc_steps, m.demo_batch_size
+            state.params, state.opt_state, bc_optimizer, networks, state.normalizer, *demo_pairs, k_bc, bc_steps,
+            m.demo_batch_size,
         )
         metrics = dict(
             loss_total=nll, loss_demo=nll, train_episode_return=jnp.asarray(jnp.nan), train_episodes=jnp.zeros(())
