@@ -22,7 +22,7 @@ import sys
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
@@ -66,23 +66,29 @@ class SweepConfig:
     demo_seed: int = 0
 
 
-def parse(argv: list[str]) -> tuple[SweepConfig, list[str]]:
-    """key=value options, then `--` and the trainer's overrides."""
+def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
+    """Fill the dataclass `cfg` from key=value options; everything after `--` is the trainer's."""
     own, trainer = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
-    cfg, types = SweepConfig(), {f.name: f.type for f in fields(SweepConfig)}
+    types = {f.name: f.type for f in fields(cfg)}
     for arg in own:
         key, sep, value = arg.partition("=")
         if not sep or key not in types:
-            raise config_lib.ConfigError(f"unknown sweep option '{arg}'; valid: {', '.join(types)} (trainer overrides go after --)")
+            raise config_lib.ConfigError(f"unknown option '{arg}'; valid: {', '.join(types)} (trainer overrides go after --)")
         kind = types[key].replace("Optional[", "").rstrip("]")
         try:
             setattr(cfg, key, None if value in ("", "none", "null") else {"int": int, "float": float}.get(kind, str)(value))
         except ValueError:
-            raise config_lib.ConfigError(f"sweep option {key}: '{value}' is not {'an integer' if kind == 'int' else 'a number'}") from None
+            raise config_lib.ConfigError(f"option {key}: '{value}' is not {'an integer' if kind == 'int' else 'a number'}") from None
+    if getattr(cfg, "seeds", 1) < 1:
+        raise config_lib.ConfigError(f"seeds must be >= 1, got {cfg.seeds}")
+    return cfg, trainer
+
+
+def parse(argv: list[str]) -> tuple[SweepConfig, list[str]]:
+    """The sweep's options, then `--` and the trainer's overrides."""
+    cfg, trainer = parse_options(argv, SweepConfig())
     if cfg.study not in STUDIES:
         raise config_lib.ConfigError(f"unknown study '{cfg.study}'; valid: {', '.join(STUDIES)}")
-    if cfg.seeds < 1:
-        raise config_lib.ConfigError(f"seeds must be >= 1, got {cfg.seeds}")
     return cfg, trainer
 
 

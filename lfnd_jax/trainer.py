@@ -50,6 +50,7 @@ class TrainState:
     iteration: jax.Array  # int32, iterations done
     disc_params: Any = ()  # method=pofd: the discriminator's params; () (an empty pytree) otherwise
     disc_opt_state: Any = ()  # method=pofd: the discriminator's Adam state; () otherwise
+    demo_weight_sum: Any = ()  # lfnd, lfnd_now: each demo instance's weight summed over iterations [M]
 
 
 @dataclass(frozen=True)
@@ -195,6 +196,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             key=key,
             iteration=jnp.zeros((), jnp.int32),
         )
+        if m.name in config_lib.JOINT_METHODS:
+            state = state.replace(demo_weight_sum=jnp.zeros(inst.q.shape))
         return method_init(state)
 
     def demo_weights(params: Params, stats: norm.RunningStats):
@@ -271,6 +274,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             env_state=env_state,
             key=key,
             iteration=state.iteration + 1,
+            demo_weight_sum=state.demo_weight_sum if demo_batch is None else state.demo_weight_sum + demo_batch.weights,
         )
         return new_state, metrics
 

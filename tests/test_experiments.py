@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.noise_identification import main as noise_id_main
 from experiments.report import report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -68,9 +69,29 @@ def test_sweep_rejects_bad_options(capsys):
     cases = [
         (["study=bogus"], "unknown study 'bogus'; valid: table, weighting"),
         (["study=table", "variants=rl,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
-        (["colour=blue"], "unknown sweep option 'colour=blue'"),
-        (["seeds=two"], "sweep option seeds: 'two' is not an integer"),
+        (["colour=blue"], "unknown option 'colour=blue'; valid: study, variants, env"),
+        (["seeds=two"], "option seeds: 'two' is not an integer"),
+        (["seeds=0"], "seeds must be >= 1, got 0"),
     ]
     for args, message in cases:
         assert sweep_main(args) == 2
         assert message in capsys.readouterr().err
+
+
+def test_noise_identification_at_toy_size(tmp_path):
+    """LfND's averaged instance weights on the shipped pendulum set put the noisy trajectories'
+    instances in the low-weight group; IL runs on each group; JSON, table and figure written."""
+    args = ["env=inverted_pendulum", "algo=ppo", "seeds=2", "groups=2", f"out={tmp_path}"]
+    trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=1"]
+    assert noise_id_main(args + trainer) == 0
+    out = tmp_path / "inverted_pendulum_ppo"
+    result = json.loads((out / "noise_identification.json").read_text())
+    groups = result["groups"]
+    demos = load_demos("inverted_pendulum")
+    assert sum(g["size"] for g in groups) == demos.lengths.sum()
+    assert groups[0]["mean_weight"] <= groups[1]["mean_weight"]
+    assert groups[0]["noisy_fraction"] > groups[1]["noisy_fraction"]
+    assert len(result["auroc"]) == 2 and all(0.0 <= a <= 1.0 for a in result["auroc"])
+    assert all(len(g["il_final"]) == 2 for g in groups)
+    assert "| 1 |" in (out / "noise_identification.md").read_text()
+    assert (out / "noise_identification.png").read_bytes()[:4] == b"\x89PNG"
