@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.noise_identification import main as noise_id_main
+from experiments.noise_ratio import main as noise_ratio_main
 from experiments.report import report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -95,3 +96,19 @@ def test_noise_identification_at_toy_size(tmp_path):
     assert all(len(g["il_final"]) == 2 for g in groups)
     assert "| 1 |" in (out / "noise_identification.md").read_text()
     assert (out / "noise_identification.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_noise_ratio_study_at_toy_size(tmp_path):
+    """Two noise ratios, rl vs lfnd, 2 seeds: one group per ratio and the improvement table."""
+    args = ["env=inverted_pendulum", "algo=ppo", "ratios=0.2,0.8", "variants=rl,lfnd", "seeds=2", f"out={tmp_path}"]
+    trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    assert noise_ratio_main(args + trainer) == 0
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["inverted_pendulum_ppo_nr0.2", "inverted_pendulum_ppo_nr0.8"]
+    result = json.loads((tmp_path / "inverted_pendulum_ppo_noise_ratio.json").read_text())
+    assert result["ratios"] == [0.2, 0.8] and list(result["improvement"]) == ["rl"]
+    group = lambda r: {v: json.loads((tmp_path / f"inverted_pendulum_ppo_nr{r}" / f"{v}.json").read_text()) for v in ("rl", "lfnd")}
+    for ratio, value in zip((0.2, 0.8), result["improvement"]["rl"]):
+        g = group(ratio)
+        expected = np.mean(np.mean(g["lfnd"]["eval_return"], axis=1)) / np.mean(np.mean(g["rl"]["eval_return"], axis=1))
+        assert np.isclose(value, expected)
+    assert noise_ratio_main(["variants=rl,il"]) == 2

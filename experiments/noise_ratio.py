@@ -1,0 +1,109 @@
+"""`python -m experiments.noise_ratio env=walker2d algo=trpo ratios=0,0.1,...,1 seeds=5 out=DIR [-- TRAINER_OVERRIDES]`.
+
+The paper's noise-ratio study (Section 4.2): for each noise ratio, a demo set regenerated from
+the env's shipped expert and immature policies (10 trajectories, `demo_seed`), and the `table`
+study's variants on it (`experiments.sweep`, resumable per variant). Then the improvement ratio
+of LfND over each other method — LfND's mean eval return over the learning curve divided by the
+method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from experiments.report import load_group, statistics
+from experiments.sweep import STUDIES, SweepConfig, parse_options, sweep
+from lfnd_jax import config as config_lib
+from lfnd_jax.demos import DemoError
+
+
+@dataclass
+class NoiseRatioConfig:
+    env: str = "walker2d"
+    algo: str = "trpo"
+    ratios: str = "0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1"
+    variants: Optional[str] = None  # a subset of the table study's; must include lfnd
+    seeds: int = 5
+    demo_seed: int = 0
+    out: str = "experiments/results/noise_ratio"
+
+
+def improvement_ratios(groups: dict[float, dict[str, dict]]) -> dict[str, list[Optional[float]]]:
+    """Per method: mean(LfND's curve mean) / mean(the method's), one value per noise ratio."""
+    methods = [v for v in STUDIES["table"] if v != "lfnd" and any(v in g for g in groups.values())]
+    out = {}
+    for method in methods:
+        out[method] = [
+            float(statistics(g["lfnd"])["mean"].mean() / statistics(g[method])["mean"].mean()) if method in g and "lfnd" in g else None
+            for g in groups.values()
+        ]
+    return out
+
+
+def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=print) -> dict:
+    try:
+        ratios = [float(r) for r in cfg.ratios.split(",")]
+    except ValueError:
+        raise config_lib.ConfigError(f"ratios must be a comma list of numbers, got '{cfg.ratios}'") from None
+    if cfg.variants is not None and "lfnd" not in cfg.variants.split(","):
+        raise config_lib.ConfigError("variants must include lfnd (the study compares LfND with the others)")
+    groups = {}
+    for ratio in ratios:
+        sweep_cfg = SweepConfig(
+            study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out,
+            noise_ratio=ratio, demo_seed=cfg.demo_seed,
+        )
+        groups[ratio] = load_group(sweep(sweep_cfg, trainer_overrides, log))
+    return dict(env=cfg.env, algo=cfg.algo, ratios=ratios, improvement=improvement_ratios(groups))
+
+
+def write(result: dict, out: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    name = f"{result['env']}_{result['algo']}_noise_ratio"
+    (out / f"{name}.json").write_text(json.dumps(result))
+    ratios = result["ratios"]
+    lines = [
+        f"# Improvement ratio of LfND over each method, {result['env']}, {result['algo']} (mean eval return over the curve)\n",
+        "| method | " + " | ".join(f"{r:g}" for r in ratios) + " |",
+        "|---" * (len(ratios) + 1) + "|",
+    ]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for method, values in result["improvement"].items():
+        lines.append(f"| {method} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in values) + " |")
+        ax.plot(ratios, [np.nan if v is None else v for v in values], marker="o", label=f"LfND / {method}")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlabel("noise ratio")
+    ax.set_ylabel("improvement ratio")
+    ax.set_title(f"{result['env']} · {result['algo']}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / f"{name}.png", dpi=100)
+    plt.close(fig)
+    text = "\n".join(lines) + "\n"
+    (out / f"{name}.md").write_text(text)
+    return text
+
+
+def main(argv: Optional[list] = None) -> int:
+    try:
+        cfg, trainer_overrides = parse_options(list(sys.argv[1:] if argv is None else argv), NoiseRatioConfig())
+        result = noise_ratio_study(cfg, trainer_overrides)
+    except (config_lib.ConfigError, DemoError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(write(result, Path(cfg.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
