@@ -183,7 +183,7 @@ def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, m
     np.testing.assert_array_equal(state.iteration, 2)
     if method == "il":
         np.testing.assert_array_equal(it["train_episodes"], 0)  # no rollout
-        assert set(it) == {"loss_total", "loss_demo", "train_episode_return", "train_episodes"}
+        assert set(it) == {"loss_total", "loss_demo", "train_episode_return", "train_episodes", "nonfinite"}
     else:
         assert (it["train_episodes"] > 0).any()
     assert ("demo_weight_mean" in it) == method.startswith("lfnd")

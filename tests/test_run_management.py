@@ -1,6 +1,7 @@
 """Runs that survive: checkpoints and exact resume, the non-finite guard, TensorBoard, evaluate, render."""
 
 import base64
+import dataclasses
 import json
 import shutil
 import struct
@@ -18,6 +19,7 @@ from faults import NaNRewardWrapper
 from lfnd_jax import checkpoint, compose_config, evaluate, render
 from lfnd_jax import train as train_lib
 from lfnd_jax.config import ConfigError, load_run_config
+from lfnd_jax.trainer import TrainState
 
 # 16 iterations of 320 steps in 4 chunks of 4: checkpoints at iterations 4, 8, 12, 16.
 OVERRIDES = PENDULUM + ["num_timesteps=4e3"]
@@ -67,7 +69,7 @@ def test_checkpoint_holds_the_whole_train_state(runs):
     full, *_ = runs
     step, raw = checkpoint.restore_raw(full)
     assert step == 16 and int(raw["iteration"]) == 16
-    assert set(raw) == {"params", "opt_state", "normalizer", "env_state", "key", "iteration"}
+    assert set(raw) == {f.name for f in dataclasses.fields(TrainState)}
     assert raw["key"].dtype == np.uint32 and raw["env_state"]["obs"].shape == (16, 4)
 
 
