@@ -108,6 +108,7 @@ class TrainConfig:
     run_dir: Optional[str] = None  # None: Hydra's run directory (CLI) / no files (library)
     checkpoint_every: int = 1  # save the whole train state every N evaluation chunks; 0: never
     keep_checkpoints: int = 2  # how many of the latest checkpoints to keep
+    num_devices: Optional[int] = None  # local devices to shard the envs over; None: all that divide num_envs
 
 
 @dataclass(frozen=True)
@@ -229,6 +230,7 @@ def validate(cfg: TrainConfig) -> None:
     _require(cfg.seed >= 0, f"seed must be >= 0, got {cfg.seed}")
     _require(cfg.checkpoint_every >= 0, f"checkpoint_every must be >= 0 (0: no checkpoints), got {cfg.checkpoint_every}")
     _require(cfg.keep_checkpoints >= 1, f"keep_checkpoints must be >= 1, got {cfg.keep_checkpoints}")
+    _require(cfg.num_devices is None or cfg.num_devices >= 1, f"num_devices must be >= 1 or null, got {cfg.num_devices}")
 
 
 def schedule(cfg: TrainConfig) -> Schedule:

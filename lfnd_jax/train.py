@@ -25,7 +25,7 @@ from brax.envs.base import Env
 from flax import serialization
 from omegaconf import OmegaConf
 
-from lfnd_jax import checkpoint, guard
+from lfnd_jax import checkpoint, guard, parallel
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
@@ -166,15 +166,19 @@ def run(
     demos = resolve_demos(cfg, env)
     trainer = make_trainer(cfg, env, demos)
     sched = trainer.schedule
+    num_devices, devices_note = parallel.resolve_num_devices(cfg.num_devices, sched.num_envs)
+    key = jax.random.key(cfg.seed)
+    shardings = None
+    if num_devices > 1:
+        shardings = parallel.state_shardings(jax.eval_shape(trainer.init, key), parallel.make_mesh(num_devices))
     log(
         f"lfnd_jax: env={cfg.env.name} ({cfg.env.backend}) algo={cfg.algo.name} method={cfg.method.name} "
-        f"seed={cfg.seed} | {size_note} | device {jax.devices()[0].device_kind} | "
+        f"seed={cfg.seed} | {size_note} | device {jax.devices()[0].device_kind}, {devices_note} | "
         f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
         f"{sched.num_evals} evals"
         + (f" | demos: {demos.num_trajectories} trajectories, {int(demos.lengths.sum())} instances" if demos else "")
     )
     t0 = time.time()
-    key = jax.random.key(cfg.seed)
     progress = {"evals_done": 0, "rows": [], "evals": [], "train_time": 0.0, "eval_time": 0.0}
     state = mngr = writer = None
     if run_dir is not None:
@@ -194,7 +198,7 @@ def run(
         first_step = (progress["evals_done"] * sched.iters_per_eval + 1) * sched.env_steps_per_iter
         writer = _tensorboard(run_dir, first_step if resume else None)
     try:
-        state, summary = _loop(cfg, trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0)
+        state, summary = _loop(cfg, trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0, shardings)
     finally:
         if mngr is not None:
             mngr.wait_until_finished()
@@ -233,13 +237,15 @@ def _loop(
     writer: Any,
     key: jax.Array,
     t0: float,
+    shardings: Optional[Any] = None,
 ) -> tuple[TrainState, dict]:
-    """The chunks of `run` from `progress['evals_done']` on; returns the final state and summary."""
+    """The chunks of `run` from `progress['evals_done']` on; returns the final state and summary.
+
+    `shardings` (from `parallel.state_shardings`) lays the state out over several devices."""
     sched = trainer.schedule
-    if state is None:
-        state = jax.jit(trainer.init)(key)
-    iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
-    evaluate = jax.jit(trainer.evaluate, donate_argnums=0).lower(state).compile()
+    state = parallel.place(trainer.init, key, state, shardings)
+    iterations = parallel.jit_step(trainer.iterations, shardings).lower(state).compile()
+    evaluate = parallel.jit_step(trainer.evaluate, shardings).lower(state).compile()
     log(f"compiled in {time.time() - t0:.1f} s")
 
     rows, evals = progress["rows"], progress["evals"]
@@ -301,6 +307,7 @@ def _loop(
         "algo": cfg.algo.name,
         "seed": cfg.seed,
         "device": jax.devices()[0].device_kind,
+        "num_devices": 1 if shardings is None else len(jax.tree.leaves(shardings)[0].mesh.devices.flat),
         "schedule": dataclasses.asdict(sched),
         "env_steps": total_steps,
         "train_seconds": train_time,

@@ -1,0 +1,272 @@
+"""Shared pieces of the benchmarks: key=value settings with presets, run metadata, building a
+trainer at given sizes, compiling several programs at once, timing compiled calls, output.
+
+Every benchmark module has `PRESETS = {"cpu": {...}, "gpu": {...}}`, `run(settings) -> dict`
+and `markdown(result) -> str`; `main(module, argv)` parses `preset=NAME key=value ...`, runs
+it and writes `out/<name>.json` and `out/<name>.md`. jax is imported lazily so that
+`benchmarks.compile` can time a fresh process from before the import.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class UsageError(ValueError):
+    """A bad command-line setting; `main` prints it and exits with code 2."""
+
+
+def _convert(key: str, text: str, default: Any) -> Any:
+    """`text` as the type of `default`: bool, int (accepts 3e6), float, list (comma-separated), str."""
+    try:
+        if isinstance(default, bool):
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(text)
+            return text.lower() in ("true", "1", "yes")
+        if isinstance(default, int):
+            value = float(text)
+            if value != int(value):
+                raise ValueError(text)
+            return int(value)
+        if isinstance(default, float):
+            return float(text)
+        if isinstance(default, (list, tuple)):
+            parts = [p for p in text.strip("[]()").split(",") if p.strip()]
+            kind = type(default[0]) if default else str
+            return [_convert(key, p.strip(), kind()) for p in parts]
+    except ValueError:
+        raise UsageError(f"{key}={text!r}: expected {type(default).__name__}") from None
+    return text
+
+
+def parse_settings(argv: Sequence[str], presets: dict, name: str) -> dict:
+    """`preset=cpu|gpu` (default cpu) then `key=value` overrides of that preset's keys."""
+    args = dict(a.split("=", 1) for a in argv if "=" in a)
+    bad = [a for a in argv if "=" not in a]
+    if bad:
+        raise UsageError(f"bad argument(s) {' '.join(bad)}: expected key=value")
+    preset = args.pop("preset", "cpu")
+    if preset not in presets:
+        raise UsageError(f"preset={preset!r}: one of {', '.join(presets)}")
+    settings = dict(presets[preset], preset=preset, out=args.pop("out", f"benchmarks/out/{name}"))
+    for key, text in args.items():
+        if key not in settings:
+            raise UsageError(f"unknown key {key!r} for benchmarks.{name}; valid: {', '.join(sorted(settings))}")
+        settings[key] = _convert(key, text, settings[key])
+    return settings
+
+
+def git_revision() -> str:
+    """HEAD of the repository the benchmarks run from, with `+dirty` if it has uncommitted changes."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        return rev + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def metadata() -> dict:
+    """Device, library versions, machine and git revision: what a number was measured on."""
+    from importlib import metadata as md
+
+    import jax
+
+    versions = {"python": platform.python_version()}
+    for dist in ("jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax"):
+        try:
+            versions[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            versions[dist] = None
+    versions["jax"] = jax.__version__
+    devices = jax.devices()
+    return {
+        "device_kind": devices[0].device_kind,
+        "platform": devices[0].platform,
+        "device_count": len(devices),
+        "cpu_count": os.cpu_count(),
+        "machine": platform.machine(),
+        "versions": versions,
+        "git_revision": git_revision(),
+        "argv": sys.argv[1:],
+        "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def trainer_overrides(s: dict, method: str = "rl", algo: str = "ppo", num_envs: Optional[int] = None, iters: int = 1) -> list[str]:
+    """Hydra overrides for a benchmark case: the benchmark's env and sizes, `iters` iterations per
+    `Trainer.iterations` call (one evaluation chunk), checkpoints off."""
+    num_envs = num_envs or s["num_envs"]
+    sequences = max(s["batch_size"] * s["num_minibatches"], num_envs)
+    batch_size = sequences // s["num_minibatches"]
+    steps = sequences * s["unroll_length"]
+    return [
+        f"env={s['env']}",
+        f"env.backend={s['backend']}",
+        f"method={method}",
+        f"algo={algo}",
+        "size=gpu",
+        f"size.num_envs={num_envs}",
+        f"size.batch_size={batch_size}",
+        f"size.num_minibatches={s['num_minibatches']}",
+        f"size.unroll_length={s['unroll_length']}",
+        f"size.episode_length={s['episode_length']}",
+        f"size.num_eval_envs={s['num_eval_envs']}",
+        "size.num_evals=1",
+        f"size.policy_hidden_sizes=[{','.join(map(str, s['policy_hidden_sizes']))}]",
+        f"size.value_hidden_sizes=[{','.join(map(str, s['value_hidden_sizes']))}]",
+        f"num_timesteps={steps * iters}",
+        "checkpoint_every=0",
+    ]
+
+
+def build_trainer(overrides: list[str], env: Any = None, demos: Any = None):
+    """(trainer, env, demos) for Hydra overrides; the env's shipped demo set if the method needs one."""
+    from lfnd_jax import compose_config, load_demos, make_env, make_trainer
+    from lfnd_jax.config import DEMO_METHODS, to_train_config
+
+    cfg = to_train_config(compose_config(overrides))
+    env = env or make_env(cfg.env.name, cfg.env.backend)
+    if demos is None and cfg.method.name in DEMO_METHODS:
+        demos = load_demos(cfg.env.name)
+    return make_trainer(cfg, env, demos), env, demos
+
+
+@dataclass
+class Program:
+    """A function to compile for abstract arguments; `compiled` and `compile_s` are filled in."""
+
+    name: str
+    fn: Callable
+    args: tuple
+    donate: tuple = (0,)
+    compiled: Any = None
+    compile_s: float = float("nan")
+
+
+def compile_programs(programs: list[Program], workers: int) -> list[Program]:
+    """Lower and compile every program, `workers` at a time (XLA compiles in parallel; tracing
+    holds the GIL). `compile_s` of each is its own wall time, so it is inflated by the others'."""
+    import jax
+
+    def one(p: Program) -> Program:
+        t = time.perf_counter()
+        p.compiled = jax.jit(p.fn, donate_argnums=p.donate).lower(*p.args).compile()
+        p.compile_s = time.perf_counter() - t
+        return p
+
+    with ThreadPoolExecutor(max(1, workers)) as pool:
+        return list(pool.map(one, programs))
+
+
+def time_calls(compiled: Callable, state: Any, extra: tuple, warmup: int, repeats: int) -> tuple[Any, list[float]]:
+    """Call `compiled(state, *extra) -> (state, ...)` warmup + repeats times, chaining the state;
+    the wall time of each timed call, synchronised on its whole output."""
+    import jax
+
+    times = []
+    for i in range(warmup + repeats):
+        t = time.perf_counter()
+        out = compiled(state, *extra)
+        jax.block_until_ready(out)
+        if i >= warmup:
+            times.append(time.perf_counter() - t)
+        state = out[0] if isinstance(out, tuple) else out
+    return state, times
+
+
+def median(xs: Sequence[float]) -> float:
+    xs = sorted(xs)
+    n = len(xs)
+    return float("nan") if n == 0 else (xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2]))
+
+
+class Deadline:
+    """A wall-clock budget: cases that would start after it are recorded as skipped, not run."""
+
+    def __init__(self, seconds: float):
+        self.end = time.monotonic() + seconds if seconds > 0 else math.inf
+
+    def left(self) -> float:
+        return self.end - time.monotonic()
+
+    def passed(self) -> bool:
+        return self.left() <= 0
+
+
+def jsonable(v: Any) -> Any:
+    """Plain JSON types; NaN/inf as strings."""
+    if isinstance(v, dict):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, float):
+        return v if math.isfinite(v) else str(v)
+    if isinstance(v, (str, int, bool)) or v is None:
+        return v
+    try:
+        import numpy as np
+
+        arr = np.asarray(v)
+        if arr.size == 1:
+            return jsonable(arr.reshape(()).item())
+        return jsonable(arr.tolist())
+    except Exception:
+        return str(v)
+
+
+def write_json(path: Path, obj: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(jsonable(obj), indent=1) + "\n")
+    tmp.replace(path)
+
+
+def fmt(x: Any, spec: str = ",.0f") -> str:
+    """A number for a table; '—' for missing or non-finite."""
+    if isinstance(x, (int, float)) and math.isfinite(x):
+        return format(x, spec)
+    return "—"
+
+
+def table(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def machine_line(meta: dict) -> str:
+    v = meta["versions"]
+    return (
+        f"Device: {meta['device_kind']} ({meta['platform']}, {meta['device_count']} device(s), {meta['cpu_count']} CPU cores); "
+        f"jax {v['jax']}, brax {v['brax']}, mujoco {v['mujoco']}; git {meta['git_revision']}; {meta['utc']}."
+    )
+
+
+def main(module: Any, name: str, argv: Optional[Sequence[str]] = None) -> int:
+    """Parse settings, run `module.run`, write out/<name>.json and .md, print the markdown."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        settings = parse_settings(argv, module.PRESETS, name)
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    result = module.run(settings)
+    out = Path(settings["out"])
+    write_json(out / f"{name}.json", result)
+    md = module.markdown(result)
+    (out / f"{name}.md").write_text(md + "\n")
+    print(md, flush=True)
+    return 0

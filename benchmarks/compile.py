@@ -1,0 +1,132 @@
+"""Time to the first finished training iteration in a fresh process, cold and warm cache.
+
+    python -m benchmarks.compile [preset=cpu|gpu] [env=walker2d] [out=DIR]
+
+Starts a child process (`child=true`) twice with the same new, empty
+`JAX_COMPILATION_CACHE_DIR` (min compile time 0): `cold` fills it, `warm` reads it. The child
+does what `lfnd_jax.train.run` does before its first progress line, timing each phase from its
+own start (before `import jax`): import, build env + trainer, `init`, compile `iterations` and
+`evaluate` (AOT, the order `run` uses), then the first `iterations` call (`iters` iterations).
+`time_to_first_iteration_s` is that call's end; `process_wall_s` is the parent's clock around
+the whole child, interpreter start-up included. Runs children before this process touches a
+device, so on a GPU the child gets the whole memory.
+"""
+
+from __future__ import annotations
+
+import time
+
+_T0 = time.perf_counter()
+
+import json  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+
+from benchmarks import common  # noqa: E402
+
+_SIZES = ("env", "backend", "method", "algo", "episode_length", "unroll_length", "num_envs", "batch_size", "num_minibatches",
+          "num_eval_envs", "policy_hidden_sizes", "value_hidden_sizes")
+PRESETS = {
+    "cpu": dict(
+        env="inverted_pendulum",
+        backend="generalized",
+        method="rl",
+        algo="ppo",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=16,
+        batch_size=16,
+        num_minibatches=4,
+        num_eval_envs=4,
+        policy_hidden_sizes=[32, 32],
+        value_hidden_sizes=[64, 64],
+        child=False,
+        timeout_s=600,
+    ),
+    "gpu": dict(
+        env="walker2d",
+        backend="mjx",
+        method="rl",
+        algo="ppo",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=2048,
+        batch_size=1024,
+        num_minibatches=32,
+        num_eval_envs=128,
+        policy_hidden_sizes=[32, 32, 32, 32],
+        value_hidden_sizes=[256, 256, 256, 256, 256],
+        child=False,
+        timeout_s=300,
+    ),
+}
+
+
+def child(s: dict) -> dict:
+    """The phases of a fresh process up to its first finished iteration, seconds since start."""
+    import jax
+
+    marks = {"import_s": time.perf_counter() - _T0}
+    trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
+    marks["build_s"] = time.perf_counter() - _T0
+    state = jax.block_until_ready(jax.jit(trainer.init)(jax.random.key(0)))
+    marks["init_s"] = time.perf_counter() - _T0
+    iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
+    marks["compiled_iterations_s"] = time.perf_counter() - _T0
+    jax.jit(trainer.evaluate, donate_argnums=0).lower(state).compile()
+    marks["compiled_evaluate_s"] = time.perf_counter() - _T0
+    state, metrics = iterations(state)
+    jax.block_until_ready((state, metrics))
+    marks["time_to_first_iteration_s"] = time.perf_counter() - _T0
+    return dict(marks=marks, device_kind=jax.devices()[0].device_kind)
+
+
+def _child_args(s: dict) -> list[str]:
+    def text(v):
+        return ",".join(map(str, v)) if isinstance(v, list) else str(v)
+
+    return [f"preset={s['preset']}", "child=true", *(f"{k}={text(s[k])}" for k in _SIZES)]
+
+
+def run(s: dict) -> dict:
+    """Cold then warm child; each phase's timestamps and the parent's wall clock."""
+    runs = {}
+    with tempfile.TemporaryDirectory(prefix="lfnd_compile_bench_") as cache:
+        env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                   PYTHONPATH=os.pathsep.join(p for p in (str(common.ROOT), os.environ.get("PYTHONPATH", "")) if p))
+        for mode in ("cold", "warm"):
+            t = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "benchmarks.compile", *_child_args(s)], env=env, cwd=common.ROOT,
+                                  capture_output=True, text=True, timeout=s["timeout_s"])
+            wall = time.perf_counter() - t
+            if proc.returncode:
+                raise RuntimeError(f"compile benchmark child ({mode}) exited {proc.returncode}:\n{proc.stderr[-3000:]}")
+            out = json.loads(proc.stdout.strip().splitlines()[-1])
+            runs[mode] = dict(out, process_wall_s=wall, cache_files=sum(len(f) for _, _, f in os.walk(cache)))
+            print(f"[compile] {mode}: first iteration after {out['marks']['time_to_first_iteration_s']:.1f} s "
+                  f"(process {wall:.1f} s)", file=sys.stderr, flush=True)
+    return dict(benchmark="compile", settings=s, meta=common.metadata(), runs=runs)
+
+
+def markdown(r: dict) -> str:
+    s = r["settings"]
+    keys = ("import_s", "build_s", "init_s", "compiled_iterations_s", "compiled_evaluate_s", "time_to_first_iteration_s")
+    rows = [[mode, *(common.fmt(x["marks"][k], ".1f") for k in keys), common.fmt(x["process_wall_s"], ".1f")] for mode, x in r["runs"].items()]
+    return "\n".join([
+        f"### Time to first iteration, fresh process ({s['env']}, {s['backend']}, {s['num_envs']} envs, method={s['method']}; preset={s['preset']})",
+        common.machine_line(r["meta"]),
+        "Seconds since the child's start (before `import jax`); cold = empty persistent cache, warm = the same cache, new process.",
+        "",
+        common.table(["cache", "imported", "built", "init done", "iterations compiled", "evaluate compiled", "first iteration done", "process wall"], rows),
+    ])
+
+
+if __name__ == "__main__":
+    argv = sys.argv[1:]
+    settings = common.parse_settings(argv, PRESETS, "compile")
+    if settings["child"]:
+        print(json.dumps(child(settings)), flush=True)
+        sys.exit(0)
+    sys.exit(common.main(sys.modules[__name__], "compile", argv))

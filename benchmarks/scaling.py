@@ -1,0 +1,176 @@
+"""Scaling: training SPS of our PPO vs num_envs, and LfND-PPO's overhead vs demo instances.
+
+    python -m benchmarks.scaling [preset=cpu|gpu] [num_envs_list=2048,8192] [demo_instances=1000,100000] [out=DIR]
+
+num_envs sweep: `method=rl algo=ppo` at each num_envs (sequences per iteration = max(batch_size
+x num_minibatches, num_envs), so a large batch of envs unrolls once), next to the raw
+`env.step` ceiling at the same num_envs (`with_env_step`). Demo sweep: `method=lfnd algo=ppo`
+at `num_envs` with the env's shipped set cut or tiled (trajectories repeated in order, the last
+one cut) to exactly M instances, next to `method=rl` at the same size; overhead = 1 - SPS_lfnd /
+SPS_rl. All programs compile first, `compile_workers` at a time.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from benchmarks import common
+from benchmarks.throughput import env_step_program
+
+PRESETS = {
+    "cpu": dict(
+        env="inverted_pendulum",
+        backend="generalized",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=16,
+        batch_size=16,
+        num_minibatches=4,
+        num_eval_envs=4,
+        policy_hidden_sizes=[32, 32],
+        value_hidden_sizes=[64, 64],
+        num_envs_list=[8, 32],
+        demo_instances=[1000, 20000],
+        with_env_step=True,
+        warmup=1,
+        repeats=2,
+        compile_workers=2,
+        budget_s=0.0,
+    ),
+    "gpu": dict(
+        env="walker2d",
+        backend="mjx",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=2048,
+        batch_size=1024,
+        num_minibatches=32,
+        num_eval_envs=128,
+        policy_hidden_sizes=[32, 32, 32, 32],
+        value_hidden_sizes=[256, 256, 256, 256, 256],
+        num_envs_list=[2048, 8192, 32768, 65536],
+        demo_instances=[1000, 100000],
+        with_env_step=True,
+        warmup=1,
+        repeats=2,
+        compile_workers=8,
+        budget_s=0.0,
+    ),
+}
+
+
+def tiled_demos(demos: Any, instances: int) -> Any:
+    """A set of exactly `instances` valid steps: `demos`' trajectories in order, repeated as
+    needed, the last one cut short."""
+    from lfnd_jax import Demonstrations
+
+    idx, lengths, total, i = [], [], 0, 0
+    while total < instances:
+        j = i % demos.num_trajectories
+        take = min(int(demos.lengths[j]), instances - total)
+        idx.append(j)
+        lengths.append(take)
+        total += take
+        i += 1
+    idx = np.asarray(idx)
+    noisy = None if demos.noisy is None else demos.noisy[idx]
+    return Demonstrations.from_arrays(
+        demos.observations[idx], demos.actions[idx], demos.rewards[idx], lengths=lengths, noisy=noisy, meta=dict(demos.meta, tiled_to=instances)
+    )
+
+
+def _case(s: dict, label: str, method: str, num_envs: int, env: Any, demos: Any = None) -> dict:
+    import jax
+
+    trainer, env, _ = common.build_trainer(common.trainer_overrides(s, method, "ppo", num_envs, 1), env, demos)
+    return dict(label=label, method=method, num_envs=num_envs, trainer=trainer, abstract=jax.eval_shape(trainer.init, jax.random.key(0)), env=env)
+
+
+def run(s: dict) -> dict:
+    """Compile every case, then time each (skipping those past the budget, recorded)."""
+    import jax
+
+    from lfnd_jax import load_demos, make_env
+
+    deadline = common.Deadline(s["budget_s"])
+    env = make_env(s["env"], s["backend"])
+    shipped = load_demos(s["env"])
+    cases = [_case(s, f"ppo@{n}", "rl", n, env) for n in s["num_envs_list"]]
+    if s["num_envs"] not in s["num_envs_list"]:
+        cases.append(_case(s, f"ppo@{s['num_envs']}", "rl", s["num_envs"], env))
+    for m in s["demo_instances"]:
+        cases.append(_case(s, f"lfnd_ppo@{s['num_envs']},M={m}", "lfnd", s["num_envs"], env, tiled_demos(shipped, m)))
+        cases[-1]["demo_instances"] = m
+    programs = [common.Program(c["label"], c["trainer"].iterations, (c["abstract"],)) for c in cases]
+    steppers = {}
+    if s["with_env_step"]:
+        for c in cases:
+            if c["method"] == "rl":
+                sched = c["trainer"].schedule
+                length = sched.num_unrolls * sched.unroll_length
+                reset, step_run = env_step_program(env, c["num_envs"], length, sched.episode_length)
+                steppers[c["label"]] = (reset, c["num_envs"] * length)
+                programs.append(common.Program(f"env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
+    t = time.perf_counter()
+    programs = common.compile_programs(programs, s["compile_workers"])
+    result = dict(benchmark="scaling", settings=s, meta=common.metadata(), compile_wall_s=time.perf_counter() - t, cases=[], skipped=[])
+    by_name = {p.name: p for p in programs}
+    for c in cases:
+        if deadline.passed():
+            result["skipped"].append(f"{c['label']}: time budget spent")
+            continue
+        trainer = c["trainer"]
+        state = jax.jit(trainer.init)(jax.random.key(0))
+        state, times = common.time_calls(by_name[c["label"]].compiled, state, (), s["warmup"], s["repeats"])
+        del state
+        steps = trainer.schedule.env_steps_per_iter
+        row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"),
+                   batch_size=trainer.schedule.batch_size, num_unrolls=trainer.schedule.num_unrolls,
+                   env_steps_per_iter=steps, call_s=times, sps=steps / common.median(times), compile_s=by_name[c["label"]].compile_s)
+        if c["label"] in steppers and not deadline.passed():
+            reset, n_steps = steppers[c["label"]]
+            estate = jax.jit(reset)(jax.random.key(1))
+            estate, etimes = common.time_calls(by_name[f"env_step@{c['num_envs']}"].compiled, estate, (jax.random.key(2),), s["warmup"], s["repeats"])
+            del estate
+            row["env_step_sps"] = n_steps / common.median(etimes)
+            row["fraction_of_env_step"] = row["sps"] / row["env_step_sps"]
+        result["cases"].append(row)
+        print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS", file=sys.stderr, flush=True)
+    base = next((r["sps"] for r in result["cases"] if r["method"] == "rl" and r["num_envs"] == s["num_envs"]), None)
+    for r in result["cases"]:
+        if r["method"] == "lfnd" and base:
+            r["overhead_vs_ppo"] = 1.0 - r["sps"] / base
+    return result
+
+
+def markdown(r: dict) -> str:
+    s = r["settings"]
+    ppo = [c for c in r["cases"] if c["method"] == "rl"]
+    lfnd = [c for c in r["cases"] if c["method"] == "lfnd"]
+    lines = [
+        f"### Scaling ({s['env']}, {s['backend']}; preset={s['preset']})",
+        common.machine_line(r["meta"]),
+        "",
+        common.table(
+            ["num_envs", "batch x minibatches", "unrolls", "PPO SPS", "env.step SPS", "fraction"],
+            [[c["num_envs"], f"{c['batch_size']} x {s['num_minibatches']}", c["num_unrolls"], common.fmt(c["sps"]),
+              common.fmt(c.get("env_step_sps")), common.fmt(c.get("fraction_of_env_step"), ".2f")] for c in ppo],
+        ),
+        "",
+        f"LfND-PPO at {s['num_envs']} envs vs demo instances (shipped set cut/tiled):",
+        "",
+        common.table(
+            ["demo instances", "LfND-PPO SPS", "overhead vs PPO"],
+            [[c["demo_instances"], common.fmt(c["sps"]), common.fmt(100 * c["overhead_vs_ppo"], ".1f") + " %" if "overhead_vs_ppo" in c else "—"] for c in lfnd],
+        ),
+    ]
+    lines += [f"\nskipped: {x}" for x in r["skipped"]]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(common.main(sys.modules[__name__], "scaling"))

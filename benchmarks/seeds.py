@@ -1,0 +1,119 @@
+"""Seeds in one program: `jax.vmap` over `trainer.init` / `trainer.iterations` vs sequential runs.
+
+    python -m benchmarks.seeds [preset=cpu|gpu] [seeds=1,5,16] [num_envs=...] [out=DIR]
+
+For each S in `seeds`: one compiled `jit(vmap(iterations))` call trains S seeds (each with its
+own `num_envs` envs); sequentially, the single-seed compiled `iterations` is called once per
+seed, S times, each on its own seed's state. Reported: wall time of both, total SPS of both and
+speedup = sequential / vmapped. Compile excluded (all programs compile first).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from benchmarks import common
+
+PRESETS = {
+    "cpu": dict(
+        env="inverted_pendulum",
+        backend="generalized",
+        method="rl",
+        algo="ppo",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=16,
+        batch_size=16,
+        num_minibatches=4,
+        num_eval_envs=4,
+        policy_hidden_sizes=[32, 32],
+        value_hidden_sizes=[64, 64],
+        seeds=[1, 4],
+        warmup=1,
+        repeats=2,
+        compile_workers=2,
+        budget_s=0.0,
+    ),
+    "gpu": dict(
+        env="walker2d",
+        backend="mjx",
+        method="rl",
+        algo="ppo",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=512,
+        batch_size=256,
+        num_minibatches=8,
+        num_eval_envs=128,
+        policy_hidden_sizes=[32, 32, 32, 32],
+        value_hidden_sizes=[256, 256, 256, 256, 256],
+        seeds=[1, 5, 16],
+        warmup=1,
+        repeats=2,
+        compile_workers=8,
+        budget_s=0.0,
+    ),
+}
+
+
+def run(s: dict) -> dict:
+    import jax
+
+    deadline = common.Deadline(s["budget_s"])
+    trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
+    init_many = jax.vmap(trainer.init)
+    programs = [common.Program("single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0)),))]
+    for n in s["seeds"]:
+        keys = jax.random.split(jax.random.key(0), n)
+        programs.append(common.Program(f"vmap{n}", jax.vmap(trainer.iterations), (jax.eval_shape(init_many, keys),)))
+    t = time.perf_counter()
+    programs = common.compile_programs(programs, s["compile_workers"])
+    by = {p.name: p for p in programs}
+    result = dict(benchmark="seeds", settings=s, meta=common.metadata(), compile_wall_s=time.perf_counter() - t, cases=[], skipped=[])
+    steps = trainer.schedule.env_steps_per_iter
+    init = jax.jit(trainer.init)
+    for n in s["seeds"]:
+        if deadline.passed():
+            result["skipped"].append(f"{n} seeds: time budget spent")
+            continue
+        keys = jax.random.split(jax.random.key(0), n)
+        states = jax.jit(init_many)(keys)
+        states, vtimes = common.time_calls(by[f"vmap{n}"].compiled, states, (), s["warmup"], s["repeats"])
+        del states
+        singles = [init(k) for k in keys]
+        singles[0], _ = common.time_calls(by["single"].compiled, singles[0], (), s["warmup"], 0)
+        seq = []
+        for _ in range(s["repeats"]):
+            t = time.perf_counter()
+            for i in range(n):
+                singles[i], m = by["single"].compiled(singles[i])
+                jax.block_until_ready((singles[i], m))
+            seq.append(time.perf_counter() - t)
+        del singles
+        v, q = common.median(vtimes), common.median(seq)
+        result["cases"].append(dict(seeds=n, vmapped_call_s=vtimes, sequential_s=seq, vmapped_sps=n * steps / v, sequential_sps=n * steps / q,
+                                    speedup=q / v, compile_s=by[f"vmap{n}"].compile_s))
+        print(f"[seeds] {n}: vmapped {n * steps / v:,.0f} SPS, sequential {n * steps / q:,.0f} SPS, speedup {q / v:.2f}", file=sys.stderr, flush=True)
+    return result
+
+
+def markdown(r: dict) -> str:
+    s = r["settings"]
+    lines = [
+        f"### Seeds vmapped in one program vs sequential ({s['env']}, {s['backend']}, method={s['method']} algo={s['algo']}, "
+        f"{s['num_envs']} envs per seed; preset={s['preset']})",
+        common.machine_line(r["meta"]),
+        "",
+        common.table(
+            ["seeds", "vmapped s/iter", "sequential s/iter", "vmapped SPS (all seeds)", "sequential SPS", "speedup"],
+            [[c["seeds"], common.fmt(common.median(c["vmapped_call_s"]), ".3f"), common.fmt(common.median(c["sequential_s"]), ".3f"),
+              common.fmt(c["vmapped_sps"]), common.fmt(c["sequential_sps"]), common.fmt(c["speedup"], ".2f")] for c in r["cases"]],
+        ),
+    ]
+    lines += [f"\nskipped: {x}" for x in r["skipped"]]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(common.main(sys.modules[__name__], "seeds"))

@@ -1,0 +1,256 @@
+"""Training throughput at identical settings: our PPO, LfND-PPO, LfND-TRPO, brax's PPO, raw env.step.
+
+    python -m benchmarks.throughput [preset=cpu|gpu] [envs=walker2d,...] [num_envs=...] [out=DIR]
+
+For each env, in one process and on one device: env steps/s of `Trainer.iterations` (compile
+excluded: AOT-compiled first; eval excluded: not called) for `method=rl algo=ppo`,
+`method=lfnd algo=ppo` and `method=lfnd algo=trpo` (the env's shipped 10-trajectory demo set),
+brax 0.14.2's `ppo.train` at the same env, num_envs, batch, minibatches, unroll, epochs,
+episode length and network sizes (its `training/walltime`, i.e. eval excluded, over the epochs
+after the first; `benchmarks.brax_ppo` restores `jax.device_put_replicated`), and the raw
+simulator ceiling: a `lax.scan` of vmapped `training_env.step` (episode limit + auto-reset, the
+wrappers our rollout steps through) with uniform random actions, as many steps per call as one
+iteration's rollout. Each trainer's SPS is also given as a fraction of that ceiling.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+from typing import Any
+
+from benchmarks import common
+
+_SHARED = dict(backend="mjx", episode_length=1000, unroll_length=20)
+PRESETS = {
+    "cpu": dict(
+        _SHARED,
+        envs=["inverted_pendulum", "walker2d"],
+        num_envs=16,
+        batch_size=16,
+        num_minibatches=4,
+        num_eval_envs=4,
+        policy_hidden_sizes=[32, 32],
+        value_hidden_sizes=[64, 64],
+        iters_per_call=1,
+        warmup=1,
+        repeats=2,
+        brax=True,
+        brax_steps_per_epoch=1,
+        compile_workers=2,
+        budget_s=0.0,
+    ),
+    "gpu": dict(
+        _SHARED,
+        envs=["walker2d"],
+        num_envs=2048,
+        batch_size=1024,
+        num_minibatches=32,
+        num_eval_envs=128,
+        policy_hidden_sizes=[32, 32, 32, 32],
+        value_hidden_sizes=[256, 256, 256, 256, 256],
+        iters_per_call=1,
+        warmup=1,
+        repeats=2,
+        brax=True,
+        brax_steps_per_epoch=1,
+        compile_workers=8,
+        budget_s=0.0,
+    ),
+}
+
+TRAINERS = (("ppo", "rl", "ppo"), ("lfnd_ppo", "lfnd", "ppo"), ("lfnd_trpo", "lfnd", "trpo"))
+
+
+def env_step_program(env: Any, num_envs: int, length: int, episode_length: int):
+    """(reset, run): `run(state, key)` steps the batch `length` times with random actions."""
+    import jax
+
+    from lfnd_jax.envs import training_env
+
+    wrapped = training_env(env, episode_length)
+    step = jax.vmap(wrapped.step)
+
+    def reset(key: jax.Array):
+        return jax.vmap(wrapped.reset)(jax.random.split(key, num_envs))
+
+    def run(state, key: jax.Array):
+        def body(s, k):
+            return step(s, jax.random.uniform(k, (num_envs, env.action_size), minval=-1.0, maxval=1.0)), None
+
+        state, _ = jax.lax.scan(body, state, jax.random.split(key, length))
+        return state
+
+    return reset, run
+
+
+def trainer_cases(s: dict, env_name: str, num_envs: int, env: Any = None, demos: Any = None) -> list[dict]:
+    """Build our three trainers for one env; each case holds its trainer and abstract state."""
+    import jax
+
+    cases = []
+    for label, method, algo in TRAINERS:
+        trainer, env, demos = common.build_trainer(
+            common.trainer_overrides(dict(s, env=env_name), method, algo, num_envs, s["iters_per_call"]), env, demos if method != "rl" else None
+        )
+        state = jax.eval_shape(trainer.init, jax.random.key(0))
+        cases.append(dict(label=label, method=method, algo=algo, trainer=trainer, abstract=state, env=env))
+    return cases
+
+
+def measure_trainer(case: dict, program: common.Program, s: dict) -> dict:
+    """SPS of one compiled `iterations` program, from a fresh `init` state."""
+    import jax
+
+    trainer = case["trainer"]
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    state, times = common.time_calls(program.compiled, state, (), s["warmup"], s["repeats"])
+    steps = trainer.schedule.env_steps_per_iter * trainer.schedule.iters_per_eval
+    del state
+    return dict(
+        label=case["label"],
+        method=case["method"],
+        algo=case["algo"],
+        compile_s=program.compile_s,
+        call_s=times,
+        env_steps_per_call=steps,
+        sps=steps / common.median(times),
+        schedule=trainer.schedule.__dict__,
+    )
+
+
+def brax_case(s: dict, trainer: Any) -> dict:
+    """brax's PPO at our trainer's settings: 3 evals (2 training epochs, the second steady)."""
+    from benchmarks import brax_ppo
+
+    cfg = trainer.config
+    sched = trainer.schedule
+    per_step = sched.batch_size * sched.num_minibatches * sched.unroll_length
+    args = dict(
+        env=cfg.env.name,
+        backend=cfg.env.backend,
+        num_envs=sched.num_envs,
+        batch_size=sched.batch_size,
+        num_minibatches=sched.num_minibatches,
+        unroll_length=sched.unroll_length,
+        num_updates_per_batch=cfg.env.num_updates_per_batch,
+        episode_length=sched.episode_length,
+        discounting=cfg.env.discounting,
+        learning_rate=cfg.env.learning_rate,
+        entropy_cost=cfg.env.entropy_cost,
+        reward_scaling=cfg.env.reward_scaling,
+        num_eval_envs=sched.num_eval_envs,
+        num_evals=3,
+        num_timesteps=2 * s["brax_steps_per_epoch"] * per_step,
+        policy_hidden_layer_sizes=tuple(sched.policy_hidden_sizes),
+        value_hidden_layer_sizes=tuple(sched.value_hidden_sizes),
+        compat="matched",
+        max_devices_per_host=1,
+    )
+    bcfg = dict(brax_ppo.DEFAULTS, **args)
+    r = brax_ppo.run(bcfg)
+    sps, source = r.get("brax_training_sps_steady"), "training/walltime over the steady epochs"
+    if sps is None and r.get("brax_training_sps_per_epoch"):
+        sps, source = r["brax_training_sps_per_epoch"][-1], "training/sps of the last epoch"
+    keep = ("jax_compat", "schedule", "steady_note", "brax_training_sps_per_epoch", "intervals", "compile_total", "train_wall_s")
+    return dict(label="brax_ppo", sps=sps, sps_source=source, settings=args, **{k: r.get(k) for k in keep})
+
+
+def run(s: dict) -> dict:
+    """All cases for every env in `s['envs']`; a failing case is recorded and re-raised at the end."""
+    import jax
+
+    deadline = common.Deadline(s["budget_s"])
+    result = dict(benchmark="throughput", settings=s, meta=common.metadata(), envs={})
+    errors = []
+    for env_name in s["envs"]:
+        res = result["envs"].setdefault(env_name, dict(trainers=[], skipped=[]))
+        if deadline.passed():
+            res["skipped"].append("all: time budget spent")
+            continue
+        cases = trainer_cases(s, env_name, s["num_envs"])
+        env = cases[0]["env"]
+        sched = cases[0]["trainer"].schedule
+        rollout_len = sched.num_unrolls * sched.unroll_length * sched.iters_per_eval
+        reset, step_run = env_step_program(env, s["num_envs"], rollout_len, sched.episode_length)
+        env_state = jax.eval_shape(reset, jax.random.key(1))
+        programs = [common.Program(c["label"], c["trainer"].iterations, (c["abstract"],)) for c in cases]
+        programs.append(common.Program("env_step", step_run, (env_state, jax.random.key(2))))
+        t = time.perf_counter()
+        programs = common.compile_programs(programs, s["compile_workers"])
+        res["compile_wall_s"] = time.perf_counter() - t
+        state = jax.jit(reset)(jax.random.key(1))
+        state, times = common.time_calls(programs[-1].compiled, state, (jax.random.key(2),), s["warmup"], s["repeats"])
+        steps = s["num_envs"] * rollout_len
+        res["env_step"] = dict(compile_s=programs[-1].compile_s, call_s=times, env_steps_per_call=steps, sps=steps / common.median(times))
+        del state
+        for case, program in zip(cases, programs):
+            if deadline.passed():
+                res["skipped"].append(f"{case['label']}: time budget spent")
+                continue
+            res["trainers"].append(measure_trainer(case, program, s))
+            print(f"[throughput] {env_name} {case['label']}: {res['trainers'][-1]['sps']:,.0f} SPS", file=sys.stderr, flush=True)
+        del programs
+        if s["brax"] and not deadline.passed():
+            try:
+                res["brax_ppo"] = brax_case(s, cases[0]["trainer"])
+            except Exception as err:  # recorded, then the benchmark fails
+                res["brax_ppo"] = dict(error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc())
+                errors.append(err)
+        elif s["brax"]:
+            res["skipped"].append("brax_ppo: time budget spent")
+        ratios(res)
+    if errors:
+        raise RuntimeError(f"throughput: {len(errors)} case(s) failed: {errors[0]}") from errors[0]
+    return result
+
+
+def ratios(res: dict) -> None:
+    """The issue's ratios for one env, where both sides were measured."""
+    by = {t["label"]: t["sps"] for t in res["trainers"]}
+    ceiling = res["env_step"]["sps"]
+    for t in res["trainers"]:
+        t["fraction_of_env_step"] = t["sps"] / ceiling
+    brax = (res.get("brax_ppo") or {}).get("sps")
+    res["ratios"] = {
+        "ppo_over_brax_ppo": by["ppo"] / brax if brax and "ppo" in by else None,
+        "lfnd_ppo_over_ppo": by["lfnd_ppo"] / by["ppo"] if {"ppo", "lfnd_ppo"} <= by.keys() else None,
+        "lfnd_trpo_over_ppo": by["lfnd_trpo"] / by["ppo"] if {"ppo", "lfnd_trpo"} <= by.keys() else None,
+    }
+
+
+def markdown(r: dict) -> str:
+    s = r["settings"]
+    lines = [
+        f"### Throughput (training env steps/s, compile and eval excluded; preset={s['preset']})",
+        common.machine_line(r["meta"]),
+        f"{s['num_envs']} envs, batch {s['batch_size']} x {s['num_minibatches']} minibatches, unroll {s['unroll_length']}, "
+        f"epochs, learning rate, discount, reward scaling: each env's yaml (both sides), policy {s['policy_hidden_sizes']}, value {s['value_hidden_sizes']}, "
+        f"episode {s['episode_length']}; median of {s['repeats']} calls after {s['warmup']} warm-up.",
+        "",
+    ]
+    rows = []
+    for env, res in r["envs"].items():
+        ceiling = res.get("env_step", {}).get("sps")
+        for t in res["trainers"]:
+            rows.append([env, t["label"], common.fmt(t["sps"]), common.fmt(t["fraction_of_env_step"], ".2f"), common.fmt(t["compile_s"], ".1f")])
+        b = res.get("brax_ppo")
+        if b:
+            rows.append([env, "brax_ppo 0.14.2", common.fmt(b.get("sps")) if "error" not in b else "error", common.fmt(b["sps"] / ceiling, ".2f") if b.get("sps") and ceiling else "—", "—"])
+        if ceiling:
+            rows.append([env, "raw env.step (random actions)", common.fmt(ceiling), "1.00", common.fmt(res["env_step"]["compile_s"], ".1f")])
+        for skip in res["skipped"]:
+            rows.append([env, f"skipped ({skip})", "—", "—", "—"])
+    lines.append(common.table(["env", "trainer", "SPS", "fraction of env.step", "compile s (parallel)"], rows))
+    for env, res in r["envs"].items():
+        q = res.get("ratios") or {}
+        lines.append(
+            f"\n{env}: PPO / brax PPO = {common.fmt(q.get('ppo_over_brax_ppo'), '.2f')}, "
+            f"LfND-PPO / PPO = {common.fmt(q.get('lfnd_ppo_over_ppo'), '.2f')}, LfND-TRPO / PPO = {common.fmt(q.get('lfnd_trpo_over_ppo'), '.2f')}"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(common.main(sys.modules[__name__], "throughput"))

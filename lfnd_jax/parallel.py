@@ -1,0 +1,72 @@
+"""Data parallelism over the local devices: the env batch is sharded, everything else replicated.
+
+A 1-D `Mesh` of axis `data` over the first `n` local devices; in a `TrainState`, every leaf of
+`env_state` (leading axis = num_envs) gets `NamedSharding(mesh, P('data'))`, params, optimizer
+state, normaliser, key and counter `NamedSharding(mesh, P())`. The jitted iteration is the same
+program as on one device: GSPMD partitions it from those shardings (the rollout runs on each
+device's envs; the update's reductions become all-reduces), so results match one device up to
+the order of float sums. Multi-host: see README ("Several devices").
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Optional
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from lfnd_jax.config import ConfigError
+
+AXIS = "data"
+
+
+def resolve_num_devices(requested: Optional[int], num_envs: int, available: Optional[int] = None) -> tuple[int, str]:
+    """How many local devices to shard `num_envs` envs over, and a sentence saying why.
+
+    `requested=None`: all local devices if they divide num_envs, else 1. An explicit count must
+    be at most the local devices and divide num_envs (`ConfigError` otherwise).
+    """
+    available = jax.local_device_count() if available is None else available
+    if requested is None:
+        if available > 1 and num_envs % available == 0:
+            return available, f"num_devices=null -> {available} (all local devices)"
+        if available > 1:
+            return 1, f"num_devices=null -> 1 ({available} local devices do not divide num_envs={num_envs})"
+        return 1, "num_devices=null -> 1 (one local device)"
+    if requested < 1:
+        raise ConfigError(f"num_devices must be >= 1 or null, got {requested}")
+    if requested > available:
+        raise ConfigError(f"num_devices={requested} but only {available} local device(s) are visible ({jax.default_backend()})")
+    if num_envs % requested:
+        raise ConfigError(f"num_devices={requested} must divide size.num_envs={num_envs} (each device steps num_envs / num_devices envs)")
+    return requested, f"num_devices={requested}"
+
+
+def make_mesh(num_devices: int) -> Mesh:
+    """A 1-D mesh of axis `data` over the first `num_devices` local devices."""
+    return Mesh(np.array(jax.local_devices()[:num_devices]), (AXIS,))
+
+
+def state_shardings(state: Any, mesh: Mesh) -> Any:
+    """Shardings for a `TrainState` (concrete or abstract): `env_state` split on its leading axis."""
+    replicated = NamedSharding(mesh, PartitionSpec())
+    batch = NamedSharding(mesh, PartitionSpec(AXIS))
+    shardings = jax.tree.map(lambda _: replicated, state)
+    return shardings.replace(env_state=jax.tree.map(lambda _: batch, state.env_state))
+
+
+def jit_step(fn: Callable, shardings: Optional[Any]) -> Any:
+    """`jax.jit(fn, donate_argnums=0)` for `fn(state) -> (state, metrics)`; with `shardings`,
+    the state keeps them and the metrics come back replicated."""
+    if shardings is None:
+        return jax.jit(fn, donate_argnums=0)
+    mesh = jax.tree.leaves(shardings)[0].mesh
+    return jax.jit(fn, donate_argnums=0, in_shardings=(shardings,), out_shardings=(shardings, NamedSharding(mesh, PartitionSpec())))
+
+
+def place(init: Callable, key: jax.Array, state: Optional[Any], shardings: Optional[Any]) -> Any:
+    """A fresh `init(key)` laid out by `shardings`, or a restored `state` moved onto them."""
+    if state is None:
+        return jax.jit(init)(key) if shardings is None else jax.jit(init, out_shardings=shardings)(key)
+    return state if shardings is None else jax.device_put(state, shardings)

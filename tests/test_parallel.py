@@ -1,0 +1,61 @@
+"""Data parallelism (lfnd_jax.parallel): 1 vs 2 (forced host) devices give the same run."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfnd_jax import ConfigError
+from lfnd_jax.parallel import resolve_num_devices
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def two_device_runs():
+    """tests/parallel_run.py in a process that sees 2 CPU devices."""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu",
+               PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p))
+    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "parallel_run.py")], env=env, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_two_devices_match_one(two_device_runs):
+    """Same loss curve and env state up to float-sum order; rtol 1e-4 (float32 all-reduce vs one
+    device's sums, compounded over 4 iterations x 16 Adam steps)."""
+    one, two = two_device_runs["runs"]["1"], two_device_runs["runs"]["2"]
+    assert two_device_runs["device_count"] == 2
+    for k in one["rows"]:
+        np.testing.assert_allclose(two["rows"][k], one["rows"][k], rtol=1e-4, atol=1e-6, err_msg=k)
+    np.testing.assert_allclose(two["final_obs"], one["final_obs"], rtol=1e-4, atol=1e-5)
+
+
+def test_env_state_is_sharded(two_device_runs):
+    one, two = two_device_runs["runs"]["1"], two_device_runs["runs"]["2"]
+    assert (one["obs_devices"], one["summary_num_devices"]) == (1, 1)
+    assert (two["obs_devices"], two["summary_num_devices"]) == (2, 2)
+    num_envs = two["obs_shape"][0]
+    assert two["obs_shard_shapes"] == [[num_envs // 2, two["obs_shape"][1]]]
+    assert two["params_replicated"]
+
+
+def test_bad_device_counts_are_config_errors(two_device_runs):
+    errors = two_device_runs["errors"]
+    assert "must divide size.num_envs=9" in errors["not_dividing"]
+    assert "only 2 local device(s)" in errors["too_many"]
+
+
+def test_resolve_num_devices():
+    assert resolve_num_devices(None, 16, available=1)[0] == 1
+    assert resolve_num_devices(None, 16, available=4)[0] == 4
+    assert resolve_num_devices(None, 18, available=4)[0] == 1
+    assert resolve_num_devices(2, 16, available=4)[0] == 2
+    with pytest.raises(ConfigError, match="must divide"):
+        resolve_num_devices(3, 16, available=4)
+    with pytest.raises(ConfigError, match="only 1 local device"):
+        resolve_num_devices(2, 16, available=1)
