@@ -156,19 +156,27 @@ class Program:
     compile_s: float = float("nan")
 
 
-def compile_programs(programs: list[Program], workers: int) -> list[Program]:
+def compile_programs(programs: list[Program], workers: int, raise_errors: bool = True) -> list[Optional[BaseException]]:
     """Lower and compile every program, `workers` at a time (XLA compiles in parallel; tracing
-    holds the GIL). `compile_s` of each is its own wall time, so it is inflated by the others'."""
+    holds the GIL). `compile_s` of each is its own wall time, so it is inflated by the others'.
+    Returns each program's exception (None if it compiled); raises the first if `raise_errors`."""
     import jax
 
-    def one(p: Program) -> Program:
+    def one(p: Program) -> Optional[BaseException]:
         t = time.perf_counter()
-        p.compiled = jax.jit(p.fn, donate_argnums=p.donate).lower(*p.args).compile()
+        try:
+            p.compiled = jax.jit(p.fn, donate_argnums=p.donate).lower(*p.args).compile()
+        except Exception as err:  # returned to the caller, who decides
+            return err
         p.compile_s = time.perf_counter() - t
-        return p
+        return None
 
     with ThreadPoolExecutor(max(1, workers)) as pool:
-        return list(pool.map(one, programs))
+        errors = list(pool.map(one, programs))
+    first = next((e for e in errors if e is not None), None)
+    if raise_errors and first is not None:
+        raise first
+    return errors
 
 
 def time_calls(compiled: Callable, state: Any, extra: tuple, warmup: int, repeats: int) -> tuple[Any, list[float]]:
@@ -204,6 +212,18 @@ class Deadline:
 
     def passed(self) -> bool:
         return self.left() <= 0
+
+
+def run_plan(plan: Callable[[dict], tuple[list[Program], Callable[[Deadline], dict]]], s: dict) -> dict:
+    """A benchmark on its own: build its programs, compile them, then measure within `budget_s`."""
+    programs, measure = plan(s)
+    t = time.perf_counter()
+    compile_programs(programs, s["compile_workers"])
+    compile_wall = time.perf_counter() - t
+    result = measure(Deadline(s["budget_s"]))
+    result["compile_wall_s"] = compile_wall
+    result["compile_s"] = {p.name: p.compile_s for p in programs}
+    return result
 
 
 def jsonable(v: Any) -> Any:

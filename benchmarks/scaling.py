@@ -13,8 +13,7 @@ SPS_rl. All programs compile first, `compile_workers` at a time.
 from __future__ import annotations
 
 import sys
-import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -33,7 +32,7 @@ PRESETS = {
         num_eval_envs=4,
         policy_hidden_sizes=[32, 32],
         value_hidden_sizes=[64, 64],
-        num_envs_list=[8, 32],
+        num_envs_list=[16, 64],
         demo_instances=[1000, 20000],
         with_env_step=True,
         warmup=1,
@@ -90,13 +89,12 @@ def _case(s: dict, label: str, method: str, num_envs: int, env: Any, demos: Any 
     return dict(label=label, method=method, num_envs=num_envs, trainer=trainer, abstract=jax.eval_shape(trainer.init, jax.random.key(0)), env=env)
 
 
-def run(s: dict) -> dict:
-    """Compile every case, then time each (skipping those past the budget, recorded)."""
+def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dict]]:
+    """Every case's program (and env.step's at each PPO num_envs), and the measurement."""
     import jax
 
     from lfnd_jax import load_demos, make_env
 
-    deadline = common.Deadline(s["budget_s"])
     env = make_env(s["env"], s["backend"])
     shipped = load_demos(s["env"])
     cases = [_case(s, f"ppo@{n}", "rl", n, env) for n in s["num_envs_list"]]
@@ -105,46 +103,50 @@ def run(s: dict) -> dict:
     for m in s["demo_instances"]:
         cases.append(_case(s, f"lfnd_ppo@{s['num_envs']},M={m}", "lfnd", s["num_envs"], env, tiled_demos(shipped, m)))
         cases[-1]["demo_instances"] = m
-    programs = [common.Program(c["label"], c["trainer"].iterations, (c["abstract"],)) for c in cases]
-    steppers = {}
-    if s["with_env_step"]:
-        for c in cases:
-            if c["method"] == "rl":
-                sched = c["trainer"].schedule
-                length = sched.num_unrolls * sched.unroll_length
-                reset, step_run = env_step_program(env, c["num_envs"], length, sched.episode_length)
-                steppers[c["label"]] = (reset, c["num_envs"] * length)
-                programs.append(common.Program(f"env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
-    t = time.perf_counter()
-    programs = common.compile_programs(programs, s["compile_workers"])
-    result = dict(benchmark="scaling", settings=s, meta=common.metadata(), compile_wall_s=time.perf_counter() - t, cases=[], skipped=[])
-    by_name = {p.name: p for p in programs}
     for c in cases:
-        if deadline.passed():
-            result["skipped"].append(f"{c['label']}: time budget spent")
-            continue
-        trainer = c["trainer"]
-        state = jax.jit(trainer.init)(jax.random.key(0))
-        state, times = common.time_calls(by_name[c["label"]].compiled, state, (), s["warmup"], s["repeats"])
-        del state
-        steps = trainer.schedule.env_steps_per_iter
-        row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"),
-                   batch_size=trainer.schedule.batch_size, num_unrolls=trainer.schedule.num_unrolls,
-                   env_steps_per_iter=steps, call_s=times, sps=steps / common.median(times), compile_s=by_name[c["label"]].compile_s)
-        if c["label"] in steppers and not deadline.passed():
-            reset, n_steps = steppers[c["label"]]
-            estate = jax.jit(reset)(jax.random.key(1))
-            estate, etimes = common.time_calls(by_name[f"env_step@{c['num_envs']}"].compiled, estate, (jax.random.key(2),), s["warmup"], s["repeats"])
-            del estate
-            row["env_step_sps"] = n_steps / common.median(etimes)
-            row["fraction_of_env_step"] = row["sps"] / row["env_step_sps"]
-        result["cases"].append(row)
-        print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS", file=sys.stderr, flush=True)
-    base = next((r["sps"] for r in result["cases"] if r["method"] == "rl" and r["num_envs"] == s["num_envs"]), None)
-    for r in result["cases"]:
-        if r["method"] == "lfnd" and base:
-            r["overhead_vs_ppo"] = 1.0 - r["sps"] / base
-    return result
+        c["program"] = common.Program(f"scaling/{c['label']}", c["trainer"].iterations, (c["abstract"],))
+        if s["with_env_step"] and c["method"] == "rl":
+            sched = c["trainer"].schedule
+            length = sched.num_unrolls * sched.unroll_length
+            reset, step_run = env_step_program(env, c["num_envs"], length, sched.episode_length)
+            c["stepper"] = (reset, c["num_envs"] * length, common.Program(f"scaling/env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
+
+    def measure(deadline: common.Deadline) -> dict:
+        result = dict(benchmark="scaling", settings=s, meta=common.metadata(), cases=[], skipped=[])
+        for c in cases:
+            if deadline.passed():
+                result["skipped"].append(f"{c['label']}: time budget spent")
+                continue
+            trainer = c["trainer"]
+            state = jax.jit(trainer.init)(jax.random.key(0))
+            state, times = common.time_calls(c["program"].compiled, state, (), s["warmup"], s["repeats"])
+            del state
+            steps = trainer.schedule.env_steps_per_iter
+            row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"),
+                       batch_size=trainer.schedule.batch_size, num_unrolls=trainer.schedule.num_unrolls,
+                       env_steps_per_iter=steps, call_s=times, sps=steps / common.median(times), compile_s=c["program"].compile_s)
+            if "stepper" in c and not deadline.passed():
+                reset, n_steps, program = c["stepper"]
+                estate = jax.jit(reset)(jax.random.key(1))
+                estate, etimes = common.time_calls(program.compiled, estate, (jax.random.key(2),), s["warmup"], s["repeats"])
+                del estate
+                row["env_step_sps"] = n_steps / common.median(etimes)
+                row["fraction_of_env_step"] = row["sps"] / row["env_step_sps"]
+            result["cases"].append(row)
+            print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS", file=sys.stderr, flush=True)
+        base = next((r["sps"] for r in result["cases"] if r["method"] == "rl" and r["num_envs"] == s["num_envs"]), None)
+        for r in result["cases"]:
+            if r["method"] == "lfnd" and base:
+                r["overhead_vs_ppo"] = 1.0 - r["sps"] / base
+        return result
+
+    programs = [p for c in cases for p in [c["program"]] + ([c["stepper"][2]] if "stepper" in c else [])]
+    return programs, measure
+
+
+def run(s: dict) -> dict:
+    """`plan`, compile, measure."""
+    return common.run_plan(plan, s)
 
 
 def markdown(r: dict) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Callable
 
 from benchmarks import common
 
@@ -57,45 +58,52 @@ PRESETS = {
 }
 
 
-def run(s: dict) -> dict:
+def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dict]]:
+    """The single-seed program and one vmapped program per seed count, and the measurement."""
     import jax
 
-    deadline = common.Deadline(s["budget_s"])
     trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
     init_many = jax.vmap(trainer.init)
-    programs = [common.Program("single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0)),))]
+    single = common.Program("seeds/single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0)),))
+    vmapped = {}
     for n in s["seeds"]:
         keys = jax.random.split(jax.random.key(0), n)
-        programs.append(common.Program(f"vmap{n}", jax.vmap(trainer.iterations), (jax.eval_shape(init_many, keys),)))
-    t = time.perf_counter()
-    programs = common.compile_programs(programs, s["compile_workers"])
-    by = {p.name: p for p in programs}
-    result = dict(benchmark="seeds", settings=s, meta=common.metadata(), compile_wall_s=time.perf_counter() - t, cases=[], skipped=[])
-    steps = trainer.schedule.env_steps_per_iter
-    init = jax.jit(trainer.init)
-    for n in s["seeds"]:
-        if deadline.passed():
-            result["skipped"].append(f"{n} seeds: time budget spent")
-            continue
-        keys = jax.random.split(jax.random.key(0), n)
-        states = jax.jit(init_many)(keys)
-        states, vtimes = common.time_calls(by[f"vmap{n}"].compiled, states, (), s["warmup"], s["repeats"])
-        del states
-        singles = [init(k) for k in keys]
-        singles[0], _ = common.time_calls(by["single"].compiled, singles[0], (), s["warmup"], 0)
-        seq = []
-        for _ in range(s["repeats"]):
-            t = time.perf_counter()
-            for i in range(n):
-                singles[i], m = by["single"].compiled(singles[i])
-                jax.block_until_ready((singles[i], m))
-            seq.append(time.perf_counter() - t)
-        del singles
-        v, q = common.median(vtimes), common.median(seq)
-        result["cases"].append(dict(seeds=n, vmapped_call_s=vtimes, sequential_s=seq, vmapped_sps=n * steps / v, sequential_sps=n * steps / q,
-                                    speedup=q / v, compile_s=by[f"vmap{n}"].compile_s))
-        print(f"[seeds] {n}: vmapped {n * steps / v:,.0f} SPS, sequential {n * steps / q:,.0f} SPS, speedup {q / v:.2f}", file=sys.stderr, flush=True)
-    return result
+        vmapped[n] = common.Program(f"seeds/vmap{n}", jax.vmap(trainer.iterations), (jax.eval_shape(init_many, keys),))
+
+    def measure(deadline: common.Deadline) -> dict:
+        result = dict(benchmark="seeds", settings=s, meta=common.metadata(), cases=[], skipped=[])
+        steps = trainer.schedule.env_steps_per_iter
+        init = jax.jit(trainer.init)
+        for n in s["seeds"]:
+            if deadline.passed():
+                result["skipped"].append(f"{n} seeds: time budget spent")
+                continue
+            keys = jax.random.split(jax.random.key(0), n)
+            states = jax.jit(init_many)(keys)
+            states, vtimes = common.time_calls(vmapped[n].compiled, states, (), s["warmup"], s["repeats"])
+            del states
+            singles = [init(k) for k in keys]
+            singles[0], _ = common.time_calls(single.compiled, singles[0], (), s["warmup"], 0)
+            seq = []
+            for _ in range(s["repeats"]):
+                t = time.perf_counter()
+                for i in range(n):
+                    singles[i], m = single.compiled(singles[i])
+                    jax.block_until_ready((singles[i], m))
+                seq.append(time.perf_counter() - t)
+            del singles
+            v, q = common.median(vtimes), common.median(seq)
+            result["cases"].append(dict(seeds=n, vmapped_call_s=vtimes, sequential_s=seq, vmapped_sps=n * steps / v, sequential_sps=n * steps / q,
+                                        speedup=q / v, compile_s=vmapped[n].compile_s))
+            print(f"[seeds] {n}: vmapped {n * steps / v:,.0f} SPS, sequential {n * steps / q:,.0f} SPS, speedup {q / v:.2f}", file=sys.stderr, flush=True)
+        return result
+
+    return [single, *vmapped.values()], measure
+
+
+def run(s: dict) -> dict:
+    """`plan`, compile, measure."""
+    return common.run_plan(plan, s)
 
 
 def markdown(r: dict) -> str:

@@ -1,6 +1,9 @@
 """Training throughput at identical settings: our PPO, LfND-PPO, LfND-TRPO, brax's PPO, raw env.step.
 
-    python -m benchmarks.throughput [preset=cpu|gpu] [envs=walker2d,...] [num_envs=...] [out=DIR]
+    python -m benchmarks.throughput [preset=cpu|gpu] [envs=walker2d:mjx:all,...] [num_envs=...] [out=DIR]
+
+`envs`: `name[:backend[:cases]]`, cases `all` or a `+`-joined subset of ppo, lfnd_ppo,
+lfnd_trpo, brax (raw env.step is always measured).
 
 For each env, in one process and on one device: env steps/s of `Trainer.iterations` (compile
 excluded: AOT-compiled first; eval excluded: not called) for `method=rl algo=ppo`,
@@ -18,15 +21,15 @@ from __future__ import annotations
 import sys
 import time
 import traceback
-from typing import Any
+from typing import Any, Callable
 
 from benchmarks import common
 
-_SHARED = dict(backend="mjx", episode_length=1000, unroll_length=20)
+_SHARED = dict(episode_length=1000, unroll_length=20)
 PRESETS = {
     "cpu": dict(
         _SHARED,
-        envs=["inverted_pendulum", "walker2d"],
+        envs=["inverted_pendulum:generalized:all", "walker2d:mjx:ppo"],
         num_envs=16,
         batch_size=16,
         num_minibatches=4,
@@ -36,14 +39,14 @@ PRESETS = {
         iters_per_call=1,
         warmup=1,
         repeats=2,
-        brax=True,
         brax_steps_per_epoch=1,
+        brax_min_s=0.0,
         compile_workers=2,
         budget_s=0.0,
     ),
     "gpu": dict(
         _SHARED,
-        envs=["walker2d"],
+        envs=["walker2d:mjx:all"],
         num_envs=2048,
         batch_size=1024,
         num_minibatches=32,
@@ -53,14 +56,25 @@ PRESETS = {
         iters_per_call=1,
         warmup=1,
         repeats=2,
-        brax=True,
         brax_steps_per_epoch=1,
+        brax_min_s=120.0,
         compile_workers=8,
         budget_s=0.0,
     ),
 }
 
 TRAINERS = (("ppo", "rl", "ppo"), ("lfnd_ppo", "lfnd", "ppo"), ("lfnd_trpo", "lfnd", "trpo"))
+CASES = tuple(label for label, _, _ in TRAINERS) + ("brax",)
+
+
+def parse_env(spec: str) -> tuple[str, str, tuple]:
+    """`name[:backend[:cases]]` -> (name, backend, cases); backend defaults to mjx, cases to all."""
+    name, backend, cases = (spec.split(":") + ["mjx", "all"][len(spec.split(":")) - 1 :])[:3]
+    chosen = CASES if cases == "all" else tuple(cases.split("+"))
+    bad = [c for c in chosen if c not in CASES]
+    if bad or "ppo" not in chosen:
+        raise common.UsageError(f"envs entry {spec!r}: cases must be 'all' or a '+'-joined subset of {', '.join(CASES)} including ppo")
+    return name, backend, chosen
 
 
 def env_step_program(env: Any, num_envs: int, length: int, episode_length: int):
@@ -85,14 +99,18 @@ def env_step_program(env: Any, num_envs: int, length: int, episode_length: int):
     return reset, run
 
 
-def trainer_cases(s: dict, env_name: str, num_envs: int, env: Any = None, demos: Any = None) -> list[dict]:
-    """Build our three trainers for one env; each case holds its trainer and abstract state."""
+def trainer_cases(s: dict, env_name: str, backend: str, labels: tuple, env: Any = None, demos: Any = None) -> list[dict]:
+    """Build our trainers named in `labels` for one env; each case holds its trainer and abstract state."""
     import jax
 
     cases = []
     for label, method, algo in TRAINERS:
+        if label not in labels:
+            continue
         trainer, env, demos = common.build_trainer(
-            common.trainer_overrides(dict(s, env=env_name), method, algo, num_envs, s["iters_per_call"]), env, demos if method != "rl" else None
+            common.trainer_overrides(dict(s, env=env_name, backend=backend), method, algo, s["num_envs"], s["iters_per_call"]),
+            env,
+            demos if method != "rl" else None,
         )
         state = jax.eval_shape(trainer.init, jax.random.key(0))
         cases.append(dict(label=label, method=method, algo=algo, trainer=trainer, abstract=state, env=env))
@@ -157,53 +175,58 @@ def brax_case(s: dict, trainer: Any) -> dict:
     return dict(label="brax_ppo", sps=sps, sps_source=source, settings=args, **{k: r.get(k) for k in keep})
 
 
-def run(s: dict) -> dict:
-    """All cases for every env in `s['envs']`; a failing case is recorded and re-raised at the end."""
+def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dict]]:
+    """The programs to compile (our trainers and env.step for every env in `s['envs']`) and the
+    measurement to run once they are compiled. A failing brax case is recorded, then raised."""
     import jax
 
-    deadline = common.Deadline(s["budget_s"])
-    result = dict(benchmark="throughput", settings=s, meta=common.metadata(), envs={})
-    errors = []
-    for env_name in s["envs"]:
-        res = result["envs"].setdefault(env_name, dict(trainers=[], skipped=[]))
-        if deadline.passed():
-            res["skipped"].append("all: time budget spent")
-            continue
-        cases = trainer_cases(s, env_name, s["num_envs"])
-        env = cases[0]["env"]
+    envs = []
+    for spec in s["envs"]:
+        env_name, backend, labels = parse_env(spec)
+        cases = trainer_cases(s, env_name, backend, labels)
         sched = cases[0]["trainer"].schedule
         rollout_len = sched.num_unrolls * sched.unroll_length * sched.iters_per_eval
-        reset, step_run = env_step_program(env, s["num_envs"], rollout_len, sched.episode_length)
-        env_state = jax.eval_shape(reset, jax.random.key(1))
-        programs = [common.Program(c["label"], c["trainer"].iterations, (c["abstract"],)) for c in cases]
-        programs.append(common.Program("env_step", step_run, (env_state, jax.random.key(2))))
-        t = time.perf_counter()
-        programs = common.compile_programs(programs, s["compile_workers"])
-        res["compile_wall_s"] = time.perf_counter() - t
-        state = jax.jit(reset)(jax.random.key(1))
-        state, times = common.time_calls(programs[-1].compiled, state, (jax.random.key(2),), s["warmup"], s["repeats"])
-        steps = s["num_envs"] * rollout_len
-        res["env_step"] = dict(compile_s=programs[-1].compile_s, call_s=times, env_steps_per_call=steps, sps=steps / common.median(times))
-        del state
-        for case, program in zip(cases, programs):
-            if deadline.passed():
-                res["skipped"].append(f"{case['label']}: time budget spent")
-                continue
-            res["trainers"].append(measure_trainer(case, program, s))
-            print(f"[throughput] {env_name} {case['label']}: {res['trainers'][-1]['sps']:,.0f} SPS", file=sys.stderr, flush=True)
-        del programs
-        if s["brax"] and not deadline.passed():
-            try:
-                res["brax_ppo"] = brax_case(s, cases[0]["trainer"])
-            except Exception as err:  # recorded, then the benchmark fails
-                res["brax_ppo"] = dict(error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc())
-                errors.append(err)
-        elif s["brax"]:
-            res["skipped"].append("brax_ppo: time budget spent")
-        ratios(res)
-    if errors:
-        raise RuntimeError(f"throughput: {len(errors)} case(s) failed: {errors[0]}") from errors[0]
-    return result
+        reset, step_run = env_step_program(cases[0]["env"], s["num_envs"], rollout_len, sched.episode_length)
+        stepper = common.Program(f"{env_name}/env_step", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2)))
+        for c in cases:
+            c["program"] = common.Program(f"{env_name}/{c['label']}", c["trainer"].iterations, (c["abstract"],))
+        envs.append(dict(name=env_name, backend=backend, labels=labels, cases=cases, reset=reset, stepper=stepper, steps=s["num_envs"] * rollout_len))
+
+    def measure(deadline: common.Deadline) -> dict:
+        result = dict(benchmark="throughput", settings=s, meta=common.metadata(), envs={})
+        errors = []
+        for e in envs:
+            res = result["envs"].setdefault(e["name"], dict(backend=e["backend"], trainers=[], skipped=[]))
+            state = jax.jit(e["reset"])(jax.random.key(1))
+            state, times = common.time_calls(e["stepper"].compiled, state, (jax.random.key(2),), s["warmup"], s["repeats"])
+            del state
+            res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times, env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times))
+            for case in e["cases"]:
+                if deadline.passed():
+                    res["skipped"].append(f"{case['label']}: time budget spent")
+                    continue
+                res["trainers"].append(measure_trainer(case, case["program"], s))
+                print(f"[throughput] {e['name']} {case['label']}: {res['trainers'][-1]['sps']:,.0f} SPS", file=sys.stderr, flush=True)
+            if "brax" in e["labels"] and deadline.left() > s["brax_min_s"]:
+                try:
+                    res["brax_ppo"] = brax_case(s, e["cases"][0]["trainer"])
+                except Exception as err:  # recorded, then the benchmark fails
+                    res["brax_ppo"] = dict(error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc())
+                    errors.append(err)
+            elif "brax" in e["labels"]:
+                res["skipped"].append(f"brax_ppo: less than brax_min_s={s['brax_min_s']} s of the time budget left")
+            ratios(res)
+        if errors:
+            raise RuntimeError(f"throughput: {len(errors)} case(s) failed: {errors[0]}") from errors[0]
+        return result
+
+    programs = [p for e in envs for p in [e["stepper"]] + [c["program"] for c in e["cases"]]]
+    return programs, measure
+
+
+def run(s: dict) -> dict:
+    """`plan`, compile, measure."""
+    return common.run_plan(plan, s)
 
 
 def ratios(res: dict) -> None:
@@ -234,14 +257,14 @@ def markdown(r: dict) -> str:
     for env, res in r["envs"].items():
         ceiling = res.get("env_step", {}).get("sps")
         for t in res["trainers"]:
-            rows.append([env, t["label"], common.fmt(t["sps"]), common.fmt(t["fraction_of_env_step"], ".2f"), common.fmt(t["compile_s"], ".1f")])
+            rows.append([f"{env} ({res['backend']})", t["label"], common.fmt(t["sps"]), common.fmt(t["fraction_of_env_step"], ".2f"), common.fmt(t["compile_s"], ".1f")])
         b = res.get("brax_ppo")
         if b:
-            rows.append([env, "brax_ppo 0.14.2", common.fmt(b.get("sps")) if "error" not in b else "error", common.fmt(b["sps"] / ceiling, ".2f") if b.get("sps") and ceiling else "—", "—"])
+            rows.append([f"{env} ({res['backend']})", "brax_ppo 0.14.2", common.fmt(b.get("sps")) if "error" not in b else "error", common.fmt(b["sps"] / ceiling, ".2f") if b.get("sps") and ceiling else "—", "—"])
         if ceiling:
-            rows.append([env, "raw env.step (random actions)", common.fmt(ceiling), "1.00", common.fmt(res["env_step"]["compile_s"], ".1f")])
+            rows.append([f"{env} ({res['backend']})", "raw env.step (random actions)", common.fmt(ceiling), "1.00", common.fmt(res["env_step"]["compile_s"], ".1f")])
         for skip in res["skipped"]:
-            rows.append([env, f"skipped ({skip})", "—", "—", "—"])
+            rows.append([f"{env} ({res['backend']})", f"skipped ({skip})", "—", "—", "—"])
     lines.append(common.table(["env", "trainer", "SPS", "fraction of env.step", "compile s (parallel)"], rows))
     for env, res in r["envs"].items():
         q = res.get("ratios") or {}
