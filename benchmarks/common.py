@@ -9,14 +9,16 @@ it and writes `out/<name>.json` and `out/<name>.md`. jax is imported lazily so t
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
 import platform
 import subprocess
 import sys
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
@@ -158,14 +160,30 @@ class Program:
 
 def compile_programs(programs: list[Program], workers: int, raise_errors: bool = True) -> list[Optional[BaseException]]:
     """Lower and compile every program, `workers` at a time (XLA compiles in parallel; tracing
-    holds the GIL). `compile_s` of each is its own wall time, so it is inflated by the others'.
-    Returns each program's exception (None if it compiled); raises the first if `raise_errors`."""
+    holds the GIL). Programs whose lowered text is identical (the same trainer built twice) are
+    compiled once. `compile_s` of each is its own wall time, inflated by the others' and, for a
+    duplicate, the time it waited. Returns each program's exception (None if it compiled);
+    raises the first if `raise_errors`."""
     import jax
+
+    lock = threading.Lock()
+    inflight: dict = {}
 
     def one(p: Program) -> Optional[BaseException]:
         t = time.perf_counter()
         try:
-            p.compiled = jax.jit(p.fn, donate_argnums=p.donate).lower(*p.args).compile()
+            lowered = jax.jit(p.fn, donate_argnums=p.donate).lower(*p.args)
+            key = hashlib.sha256(lowered.as_text().encode()).hexdigest()
+            with lock:
+                future, owner = inflight.get(key), key not in inflight
+                if owner:
+                    future = inflight[key] = Future()
+            if owner:
+                try:
+                    future.set_result(lowered.compile())
+                except Exception as err:  # handed to the duplicates too
+                    future.set_exception(err)
+            p.compiled = future.result()
         except Exception as err:  # returned to the caller, who decides
             return err
         p.compile_s = time.perf_counter() - t

@@ -5,8 +5,9 @@
 Starts a child process (`child=true`) twice with the same new, empty
 `JAX_COMPILATION_CACHE_DIR` (min compile time 0): `cold` fills it, `warm` reads it. The child
 does what `lfnd_jax.train.run` does before its first progress line, timing each phase from its
-own start (before `import jax`): import, build env + trainer, `init`, compile `iterations` and
-`evaluate` (AOT, the order `run` uses), then the first `iterations` call (`iters` iterations).
+own start (before `import jax`): import, build env + trainer, `lfnd_jax.train.compile_loop`
+(what `run` calls: `init` run while `iterations` and `evaluate` compile concurrently), then the
+first `iterations` call (one iteration).
 `time_to_first_iteration_s` is that call's end; `process_wall_s` is the parent's clock around
 the whole child, interpreter start-up included. Runs children before this process touches a
 device, so on a GPU the child gets the whole memory.
@@ -68,15 +69,14 @@ def child(s: dict) -> dict:
     """The phases of a fresh process up to its first finished iteration, seconds since start."""
     import jax
 
+    from lfnd_jax.train import compile_loop
+
     marks = {"import_s": time.perf_counter() - _T0}
     trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
     marks["build_s"] = time.perf_counter() - _T0
-    state = jax.block_until_ready(jax.jit(trainer.init)(jax.random.key(0)))
-    marks["init_s"] = time.perf_counter() - _T0
-    iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
-    marks["compiled_iterations_s"] = time.perf_counter() - _T0
-    jax.jit(trainer.evaluate, donate_argnums=0).lower(state).compile()
-    marks["compiled_evaluate_s"] = time.perf_counter() - _T0
+    state, iterations, _ = compile_loop(trainer, jax.random.key(0), None)
+    jax.block_until_ready(state)
+    marks["compiled_s"] = time.perf_counter() - _T0
     state, metrics = iterations(state)
     jax.block_until_ready((state, metrics))
     marks["time_to_first_iteration_s"] = time.perf_counter() - _T0
@@ -112,14 +112,14 @@ def run(s: dict) -> dict:
 
 def markdown(r: dict) -> str:
     s = r["settings"]
-    keys = ("import_s", "build_s", "init_s", "compiled_iterations_s", "compiled_evaluate_s", "time_to_first_iteration_s")
+    keys = ("import_s", "build_s", "compiled_s", "time_to_first_iteration_s")
     rows = [[mode, *(common.fmt(x["marks"][k], ".1f") for k in keys), common.fmt(x["process_wall_s"], ".1f")] for mode, x in r["runs"].items()]
     return "\n".join([
         f"### Time to first iteration, fresh process ({s['env']}, {s['backend']}, {s['num_envs']} envs, method={s['method']}; preset={s['preset']})",
         common.machine_line(r["meta"]),
         "Seconds since the child's start (before `import jax`); cold = empty persistent cache, warm = the same cache, new process.",
         "",
-        common.table(["cache", "imported", "built", "init done", "iterations compiled", "evaluate compiled", "first iteration done", "process wall"], rows),
+        common.table(["cache", "imported", "built", "init run, iterations + evaluate compiled", "first iteration done", "process wall"], rows),
     ])
 
 

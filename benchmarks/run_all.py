@@ -44,9 +44,9 @@ def run(s: dict) -> tuple[dict, bool]:
     settings = {n: common.parse_settings([f"preset={s['preset']}", f"out={out}"], BENCHMARKS[n].PRESETS, n) for n in s["benchmarks"]}
 
     def save(name: str, result: dict, started: float) -> None:
-        combined["results"][name] = result
         common.write_json(out / f"{name}.json", result)
         (out / f"{name}.md").write_text(BENCHMARKS[name].markdown(result) + "\n")
+        combined["results"][name] = result
         combined["wall_s"][name] = time.perf_counter() - started
 
     def checkpoint() -> None:

@@ -16,6 +16,7 @@ import dataclasses
 import json
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Optional
 
@@ -224,6 +225,18 @@ def run(
     return state, {**summary, "rows": progress["rows"]}
 
 
+def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], shardings: Optional[Any] = None) -> tuple[TrainState, Any, Any]:
+    """(state, iterations, evaluate): the loop's two programs AOT-compiled for the state's shapes,
+    and `init(key)` run when no (restored) `state` is given. The three compile concurrently, from
+    abstract shapes: XLA compiles in parallel threads, so this takes about the longest of them."""
+    abstract = jax.eval_shape(trainer.init, key) if state is None else state
+    with ThreadPoolExecutor(3) as pool:
+        jobs = [pool.submit(lambda f=f: parallel.jit_step(f, shardings).lower(abstract).compile()) for f in (trainer.iterations, trainer.evaluate)]
+        state = parallel.place(trainer.init, key, state, shardings)
+        iterations, evaluate = (job.result() for job in jobs)
+    return state, iterations, evaluate
+
+
 def _loop(
     cfg: config_lib.TrainConfig,
     trainer: Trainer,
@@ -243,9 +256,7 @@ def _loop(
 
     `shardings` (from `parallel.state_shardings`) lays the state out over several devices."""
     sched = trainer.schedule
-    state = parallel.place(trainer.init, key, state, shardings)
-    iterations = parallel.jit_step(trainer.iterations, shardings).lower(state).compile()
-    evaluate = parallel.jit_step(trainer.evaluate, shardings).lower(state).compile()
+    state, iterations, evaluate = compile_loop(trainer, key, state, shardings)
     log(f"compiled in {time.time() - t0:.1f} s")
 
     rows, evals = progress["rows"], progress["evals"]

@@ -16,7 +16,12 @@ SHORT = ["num_timesteps=1280", "size.num_evals=2", "checkpoint_every=0"]  # 4 it
 
 def main() -> None:
     out = {"device_count": jax.local_device_count(), "runs": {}, "errors": {}}
+    compiled = []  # names of the jitted functions XLA compiled (a persistent-cache hit compiles nothing)
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, _, **kw: compiled.append(kw.get("fun_name")) if event == "/jax/core/compile/backend_compile_duration" else None
+    )
     for n in (1, 2):
+        compiled.clear()
         state, summary = run(compose_config(PENDULUM + SHORT + [f"num_devices={n}"]), log=lambda *_: None)
         obs = state.env_state.obs
         out["runs"][n] = {
@@ -27,6 +32,7 @@ def main() -> None:
             "params_replicated": bool(jax.tree.leaves(state.params)[0].sharding.is_fully_replicated),
             "rows": {k: [r[k] for r in summary["rows"]] for k in ("loss_total", "loss_policy", "loss_value", "approx_kl", "train_episode_return")},
             "final_obs": np.asarray(obs).tolist(),
+            "compiles": {name: compiled.count(name) for name in ("jit(init)", "jit(iterations)", "jit(evaluate)")},
         }
     bad = {"not_dividing": ["size.num_envs=9", "size.batch_size=9", "num_devices=2"], "too_many": ["num_devices=4"]}
     for name, overrides in bad.items():

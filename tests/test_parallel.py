@@ -44,6 +44,13 @@ def test_env_state_is_sharded(two_device_runs):
     assert two["params_replicated"]
 
 
+def test_each_program_compiles_at_most_once(two_device_runs):
+    """run() compiles init, iterations and evaluate once per run (0 on a persistent-cache hit), on
+    1 and on 2 devices: the evaluation chunk never recompiles after the first."""
+    for n, r in two_device_runs["runs"].items():
+        assert all(count <= 1 for count in r["compiles"].values()), (n, r["compiles"])
+
+
 def test_bad_device_counts_are_config_errors(two_device_runs):
     errors = two_device_runs["errors"]
     assert "must divide size.num_envs=9" in errors["not_dividing"]
