@@ -23,7 +23,7 @@ from benchmarks import scaling, seeds, throughput
 BENCHMARKS = {"compile": compile_bench, "throughput": throughput, "seeds": seeds, "scaling": scaling}
 PRESETS = {
     "cpu": dict(benchmarks=list(BENCHMARKS), budget_s=0.0, compile_workers=2),
-    "gpu": dict(benchmarks=list(BENCHMARKS), budget_s=450.0, compile_workers=12),
+    "gpu": dict(benchmarks=list(BENCHMARKS), budget_s=420.0, compile_workers=12),
 }
 
 
