@@ -6,6 +6,7 @@ keys/states, so the same env also vmaps over seeds.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import jax
@@ -25,7 +26,21 @@ def make_env(name: str, backend: str = "mjx", **kwargs) -> Env:
         raise ConfigError(f"unknown env.backend '{backend}'; valid: {', '.join(BACKENDS)}")
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*not actively being maintained.*")
-        return brax_envs.get_environment(name, backend=backend, **kwargs)
+        return StaticSizes(brax_envs.get_environment(name, backend=backend, **kwargs))
+
+
+class StaticSizes(Wrapper):
+    """The env, with `observation_size` found once by shape inference and kept.
+
+    Brax's property runs an eager `reset` on every access: seconds per call, and on a cold
+    compilation cache up to minutes on a CPU (every op compiles on its own); building and
+    starting a trainer reads it several times. Everything else passes through unchanged.
+    """
+
+    @functools.cached_property
+    def observation_size(self):
+        obs = jax.eval_shape(self.env.unwrapped.reset, jax.random.PRNGKey(0)).obs
+        return obs.shape[-1] if hasattr(obs, "shape") else jax.tree.map(lambda x: x.shape, obs)
 
 
 class AutoResetWrapper(Wrapper):
