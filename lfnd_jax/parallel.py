@@ -3,9 +3,13 @@
 A 1-D `Mesh` of axis `data` over the first `n` local devices; in a `TrainState`, every leaf of
 `env_state` (leading axis = num_envs) gets `NamedSharding(mesh, P('data'))`, params, optimizer
 state, normaliser, key and counter `NamedSharding(mesh, P())`. The jitted iteration is the same
-program as on one device: GSPMD partitions it from those shardings (the rollout runs on each
-device's envs; the update's reductions become all-reduces), so results match one device up to
-the order of float sums. Multi-host: see README ("Several devices").
+program as on one device and GSPMD partitions it from those shardings, so results match one
+device up to the order of float sums. What GSPMD does with it (checked in the compiled HLO on 2
+CPU devices): each device steps its own envs, then the rollout is all-gathered once per
+iteration (5 all-gathers, no all-reduce) and GAE, statistics and the whole update run
+replicated on every device. So the simulator scales with devices and the update does not; a
+`shard_map` update with per-device minibatches and `pmean`-ed gradients would, at the price of
+results that differ from one device's. Multi-host: see README ("Several devices").
 """
 
 from __future__ import annotations
