@@ -635,7 +635,7 @@ def test_compose_config_overrides(lfnd_cfg):
     cfg = C.to_train_config(lfnd_cfg)
     assert isinstance(cfg, C.TrainConfig)
     assert cfg.env.name == "hopper"
-    assert cfg.env.discounting == 0.99  # from conf/env/hopper.yaml
+    assert cfg.env.discounting == 0.997  # from conf/env/hopper.yaml
     assert cfg.method.name == "lfnd"
     assert cfg.method.weighting == "log"
     assert cfg.method.delta == 20.0
