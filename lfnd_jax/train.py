@@ -230,7 +230,7 @@ def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], 
     and `init(key)` run when no (restored) `state` is given. The three compile concurrently, from
     abstract shapes: XLA compiles in parallel threads, so this takes about the longest of them."""
     abstract = jax.eval_shape(trainer.init, key) if state is None else state
-    with ThreadPoolExecutor(3) as pool:
+    with ThreadPoolExecutor(2) as pool:
         jobs = [pool.submit(lambda f=f: parallel.jit_step(f, shardings).lower(abstract).compile()) for f in (trainer.iterations, trainer.evaluate)]
         state = parallel.place(trainer.init, key, state, shardings)
         iterations, evaluate = (job.result() for job in jobs)
