@@ -30,6 +30,36 @@ class UsageError(ValueError):
     """A bad command-line setting; `main` prints it and exits with code 2."""
 
 
+# The trainer sizes every benchmark starts from: the CI-sized CPU run and brax's walker2d
+# settings on one GPU. Each benchmark's PRESETS adds its own keys (and may override these).
+TRAINER_PRESETS = {
+    "cpu": dict(
+        env="inverted_pendulum",
+        backend="generalized",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=16,
+        batch_size=16,
+        num_minibatches=4,
+        num_eval_envs=4,
+        policy_hidden_sizes=[32, 32],
+        value_hidden_sizes=[64, 64],
+    ),
+    "gpu": dict(
+        env="walker2d",
+        backend="mjx",
+        episode_length=1000,
+        unroll_length=20,
+        num_envs=2048,
+        batch_size=1024,
+        num_minibatches=32,
+        num_eval_envs=128,
+        policy_hidden_sizes=[32, 32, 32, 32],
+        value_hidden_sizes=[256, 256, 256, 256, 256],
+    ),
+}
+
+
 def _convert(key: str, text: str, default: Any) -> Any:
     """`text` as the type of `default`: bool, int (accepts 3e6), float, list (comma-separated), str."""
     try:
