@@ -31,11 +31,10 @@ class UsageError(ValueError):
 
 
 # The trainer sizes every benchmark starts from: the CI-sized CPU run and brax's walker2d
-# settings on one GPU. Each benchmark's PRESETS adds its own keys (and may override these).
-TRAINER_PRESETS = {
+# settings on one GPU; TRAINER_PRESETS adds the env. Each benchmark's PRESETS adds its own keys
+# (and may override these).
+TRAINER_SIZES = {
     "cpu": dict(
-        env="inverted_pendulum",
-        backend="generalized",
         episode_length=1000,
         unroll_length=20,
         num_envs=16,
@@ -46,8 +45,6 @@ TRAINER_PRESETS = {
         value_hidden_sizes=[64, 64],
     ),
     "gpu": dict(
-        env="walker2d",
-        backend="mjx",
         episode_length=1000,
         unroll_length=20,
         num_envs=2048,
@@ -57,6 +54,10 @@ TRAINER_PRESETS = {
         policy_hidden_sizes=[32, 32, 32, 32],
         value_hidden_sizes=[256, 256, 256, 256, 256],
     ),
+}
+TRAINER_PRESETS = {
+    "cpu": dict(env="inverted_pendulum", backend="generalized", **TRAINER_SIZES["cpu"]),
+    "gpu": dict(env="walker2d", backend="mjx", **TRAINER_SIZES["gpu"]),
 }
 
 

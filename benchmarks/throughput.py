@@ -19,23 +19,15 @@ iteration's rollout. Each trainer's SPS is also given as a fraction of that ceil
 from __future__ import annotations
 
 import sys
-import time
 import traceback
 from typing import Any, Callable
 
 from benchmarks import common
 
-_SHARED = dict(episode_length=1000, unroll_length=20)
 PRESETS = {
     "cpu": dict(
-        _SHARED,
+        common.TRAINER_SIZES["cpu"],
         envs=["inverted_pendulum:generalized:all", "walker2d:mjx:ppo"],
-        num_envs=16,
-        batch_size=16,
-        num_minibatches=4,
-        num_eval_envs=4,
-        policy_hidden_sizes=[32, 32],
-        value_hidden_sizes=[64, 64],
         iters_per_call=1,
         warmup=1,
         repeats=2,
@@ -45,14 +37,8 @@ PRESETS = {
         budget_s=0.0,
     ),
     "gpu": dict(
-        _SHARED,
+        common.TRAINER_SIZES["gpu"],
         envs=["walker2d:mjx:all"],
-        num_envs=2048,
-        batch_size=1024,
-        num_minibatches=32,
-        num_eval_envs=128,
-        policy_hidden_sizes=[32, 32, 32, 32],
-        value_hidden_sizes=[256, 256, 256, 256, 256],
         iters_per_call=1,
         warmup=1,
         repeats=1,

@@ -25,12 +25,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.sweep import git_revision, parse_options, resolved
+from experiments.sweep import git_revision, parse_options, resolved, run_cli, train_seeds
 from lfnd_jax import config as config_lib
 from lfnd_jax import weighting
 from lfnd_jax.demos import DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
-from lfnd_jax.trainer import make_train_fn
 
 
 @dataclass
@@ -59,12 +58,6 @@ def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int
     return out
 
 
-def run_seeds(train_cfg, env, demos: Demonstrations, seeds: int):
-    train_fn = jax.jit(jax.vmap(make_train_fn(train_cfg, env, demos)))
-    state, metrics = train_fn(jnp.stack([jax.random.key(s) for s in range(seeds)]))
-    return jax.device_get(state), jax.device_get(metrics)
-
-
 def noise_identification(cfg: NoiseIdConfig, trainer_overrides: list[str], log=print) -> dict:
     base = [f"env={cfg.env}", f"algo={cfg.algo}", *trainer_overrides]
     lfnd_cfg, sched = resolved(base + ["method=lfnd"])
@@ -76,7 +69,7 @@ def noise_identification(cfg: NoiseIdConfig, trainer_overrides: list[str], log=p
     if demos.noisy is None:
         raise DemoError(f"the {cfg.env} set has no `noisy` flags: nothing to identify")
 
-    state, lfnd_metrics = run_seeds(lfnd_cfg, env, demos, cfg.seeds)
+    state, lfnd_metrics = train_seeds(lfnd_cfg, env, demos, cfg.seeds)
     per_seed = np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None]  # [S, M]
     traj_index = np.repeat(np.arange(demos.num_trajectories), demos.lengths)
     auroc = [
@@ -87,7 +80,7 @@ def noise_identification(cfg: NoiseIdConfig, trainer_overrides: list[str], log=p
 
     rows = []
     for g, group in enumerate(instance_groups(demos, per_seed.mean(axis=0), cfg.groups, sched.episode_length)):
-        _, metrics = run_seeds(il_cfg, env, group, cfg.seeds)
+        _, metrics = train_seeds(il_cfg, env, group, cfg.seeds)
         curves = np.asarray(metrics["eval"]["eval_return"])  # [S, E]
         rows.append(dict(group=g + 1, **group.meta, il_mean=curves.mean(axis=1).tolist(), il_max=curves.max(axis=1).tolist(), il_final=curves[:, -1].tolist()))
         log(f"group {g + 1}/{cfg.groups}: mean weight {group.meta['mean_weight']:.3f}, noisy {group.meta['noisy_fraction']:.2f}, IL final {curves[:, -1].mean():.1f}")
@@ -139,14 +132,11 @@ def write(result: dict, out_dir: Path) -> str:
 
 
 def main(argv: Optional[list] = None) -> int:
-    try:
+    def body() -> None:
         cfg, trainer_overrides = parse_options(list(sys.argv[1:] if argv is None else argv), NoiseIdConfig())
-        result = noise_identification(cfg, trainer_overrides)
-    except (config_lib.ConfigError, DemoError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(write(result, Path(cfg.out) / f"{cfg.env}_{cfg.algo}"))
-    return 0
+        print(write(noise_identification(cfg, trainer_overrides), Path(cfg.out) / f"{cfg.env}_{cfg.algo}"))
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":

@@ -18,9 +18,8 @@ from typing import Optional
 import numpy as np
 
 from experiments.report import load_group, statistics
-from experiments.sweep import STUDIES, SweepConfig, parse_options, sweep
+from experiments.sweep import STUDIES, SweepConfig, parse_options, run_cli, sweep
 from lfnd_jax import config as config_lib
-from lfnd_jax.demos import DemoError
 
 
 @dataclass
@@ -95,14 +94,11 @@ def write(result: dict, out: Path) -> str:
 
 
 def main(argv: Optional[list] = None) -> int:
-    try:
+    def body() -> None:
         cfg, trainer_overrides = parse_options(list(sys.argv[1:] if argv is None else argv), NoiseRatioConfig())
-        result = noise_ratio_study(cfg, trainer_overrides)
-    except (config_lib.ConfigError, DemoError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(write(result, Path(cfg.out)))
-    return 0
+        print(write(noise_ratio_study(cfg, trainer_overrides), Path(cfg.out)))
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ import sys
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import jax
 import jax.numpy as jnp
@@ -133,13 +133,27 @@ def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.S
     return train_cfg, config_lib.schedule(train_cfg)
 
 
+def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
+    """Seeds 0..n-1 of one config, `vmap`-ed in one jitted `train_fn`: (final states, metrics) on the host."""
+    train_fn = jax.jit(jax.vmap(make_train_fn(train_cfg, env, demos)))
+    state, metrics = train_fn(jnp.stack([jax.random.key(s) for s in range(seeds)]))
+    return jax.device_get(state), jax.device_get(metrics)
+
+
+def run_cli(body: Callable[[], None]) -> int:
+    """Run a script's `body`; a user error (config or demo file) is one line on stderr, exit 2."""
+    try:
+        body()
+    except (config_lib.ConfigError, DemoError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def run_variant(train_cfg, sched, env, demos: Optional[Demonstrations], seeds: int) -> dict:
     """All seeds of one variant in one program; curves as lists [seed][evaluation]."""
-    train_fn = jax.jit(jax.vmap(make_train_fn(train_cfg, env, demos)))
-    keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
     t = time.time()
-    _, metrics = train_fn(keys)
-    metrics = jax.device_get(metrics)
+    _, metrics = train_seeds(train_cfg, env, demos, seeds)
     seconds = time.time() - t
     per_eval = lambda x: np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval)
     iteration = metrics["iteration"]
@@ -189,13 +203,7 @@ def sweep(cfg: SweepConfig, trainer_overrides: list[str], log=print) -> Path:
 
 
 def main(argv: Optional[list] = None) -> int:
-    try:
-        cfg, trainer_overrides = parse(list(sys.argv[1:] if argv is None else argv))
-        sweep(cfg, trainer_overrides)
-    except (config_lib.ConfigError, DemoError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    return run_cli(lambda: sweep(*parse(list(sys.argv[1:] if argv is None else argv))))
 
 
 if __name__ == "__main__":
