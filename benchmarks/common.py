@@ -14,7 +14,6 @@ import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import threading
 import time
@@ -101,21 +100,13 @@ def parse_settings(argv: Sequence[str], presets: dict, name: str) -> dict:
     return settings
 
 
-def git_revision() -> str:
-    """HEAD of the repository the benchmarks run from, with `+dirty` if it has uncommitted changes."""
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-        return rev + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def metadata() -> dict:
     """Device, library versions, machine and git revision: what a number was measured on."""
     from importlib import metadata as md
 
     import jax
+
+    from lfnd_jax.provenance import git_revision
 
     versions = {"python": platform.python_version()}
     for dist in ("jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax"):

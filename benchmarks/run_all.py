@@ -19,6 +19,7 @@ from pathlib import Path
 from benchmarks import common
 from benchmarks import compile as compile_bench
 from benchmarks import scaling, seeds, throughput
+from lfnd_jax.provenance import git_revision
 
 BENCHMARKS = {"compile": compile_bench, "throughput": throughput, "seeds": seeds, "scaling": scaling}
 PRESETS = {
@@ -40,7 +41,7 @@ def run(s: dict) -> tuple[dict, bool]:
     out = Path(s["out"])
     deadline = common.Deadline(s["budget_s"])
     t_all = time.perf_counter()
-    combined = dict(preset=s["preset"], settings=s, git_revision=common.git_revision(), results={}, errors={}, wall_s={})
+    combined = dict(preset=s["preset"], settings=s, git_revision=git_revision(), results={}, errors={}, wall_s={})
     settings = {n: common.parse_settings([f"preset={s['preset']}", f"out={out}"], BENCHMARKS[n].PRESETS, n) for n in s["benchmarks"]}
 
     def save(name: str, result: dict, started: float) -> None:

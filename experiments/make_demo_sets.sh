@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Train expert + immature policies and generate the default demo set (10 trajectories, noise
 # ratio 0.5, seed 0) for each named env, all envs at once on one accelerator (each process gets
-# an equal share of its memory; their GPU work interleaves).
+# an equal share of its memory, of LFND_GPU_SHARE in all, default 0.9; their GPU work interleaves).
 # Usage: experiments/make_demo_sets.sh OUT_DIR ENV [ENV ...] [-- TRAINER_OVERRIDE ...]
 # An override written ENV:KEY=VALUE applies to that env only (e.g. hopper:env.discounting=0.997).
 # Writes OUT_DIR/ENV/{expert,immature}.msgpack, run/ (summary.json, learning_curve.png),
@@ -11,7 +11,7 @@ out=$1; shift
 envs=()
 while [ $# -gt 0 ] && [ "$1" != "--" ]; do envs+=("$1"); shift; done
 [ "${1:-}" = "--" ] && shift
-share=$(python3 -c "print(round(0.9 / ${#envs[@]}, 2))")
+share=$(python3 -c "print(round(${LFND_GPU_SHARE:-0.9} / ${#envs[@]}, 3))")
 for env in "${envs[@]}"; do
   (
     d=$out/$env

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Several `python -m lfnd_jax.train` runs at once on one accelerator (each process gets an equal
-# share of its memory; their GPU work interleaves), then one results table of them all.
+# share of its memory, of LFND_GPU_SHARE in all, default 0.9; their GPU work interleaves), then
+# one results table of them all.
 # Usage: experiments/parallel_runs.sh OUT_DIR NAME:"OVERRIDES" [NAME:"OVERRIDES" ...] [-- COMMON ...]
 #   e.g. experiments/parallel_runs.sh out trpo:"algo=trpo method=rl" lfnd_trpo:"algo=trpo" -- env=walker2d size=gpu
 # Writes OUT_DIR/NAME/ (the run directory, log.txt) and OUT_DIR/results.{json,md}
@@ -10,7 +11,7 @@ out=$1; shift
 runs=()
 while [ $# -gt 0 ] && [ "$1" != "--" ]; do runs+=("$1"); shift; done
 [ "${1:-}" = "--" ] && shift
-share=$(python3 -c "print(round(0.9 / ${#runs[@]}, 2))")
+share=$(python3 -c "print(round(${LFND_GPU_SHARE:-0.9} / ${#runs[@]}, 3))")
 mkdir -p "$out"
 for spec in "${runs[@]}"; do
   name=${spec%%:*}

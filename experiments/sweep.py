@@ -17,7 +17,6 @@ turns the files into the paper's tables and figures.
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, fields
@@ -31,6 +30,7 @@ import numpy as np
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
+from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import make_train_fn
 
 # The paper's Table 1-2 columns and its weighting study (Section 4.4), as trainer overrides.
@@ -119,12 +119,6 @@ def demo_set(cfg: SweepConfig, env, backend: str, group_dir: Path, episode_lengt
         expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
     )
     return make_demos(demos_cfg)[0]
-
-
-def git_revision() -> str:
-    root = Path(__file__).resolve().parents[1]
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=root)
-    return out.stdout.strip() or "unknown"
 
 
 def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.Schedule]:

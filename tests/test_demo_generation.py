@@ -97,6 +97,20 @@ def test_expert_and_immature_files(policies):
     assert (policies["expert"].parent / "run" / "learning_curve.png").stat().st_size > 0
 
 
+def test_time_budget_stops_training_and_still_writes_the_policies(tmp_path):
+    """With the budget spent by the first chunk, that one snapshot is evaluated and becomes both
+    policies; the summary says the run stopped early (CLI path, as make_demo_sets.sh calls it)."""
+    from lfnd_jax.demos.train_experts import main
+
+    assert main(PENDULUM + [f"out={tmp_path}", "time_budget_s=0"]) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["stopped_early"] and summary["time_budget_s"] == 0.0
+    assert len(summary["snapshots"]) == 1 < summary["schedule"]["num_evals"]
+    expert, immature = load_policy(tmp_path / "expert.msgpack"), load_policy(tmp_path / "immature.msgpack")
+    assert expert.meta["eval_return"] == immature.meta["eval_return"] == summary["snapshots"][0]["eval_return"]
+    assert main(PENDULUM + [f"out={tmp_path}", "time_budget_s=soon"]) == 2
+
+
 def test_generation_is_deterministic_and_flags_the_noise(policies, tmp_path):
     a, path = make_demos(demos_cfg(policies, tmp_path, out=str(tmp_path / "a.npz")))
     b, _ = make_demos(demos_cfg(policies, tmp_path, out=str(tmp_path / "b.npz")))

@@ -1,4 +1,4 @@
-"""`python -m lfnd_jax.demos.train_experts env=walker2d size=gpu [trainer overrides] [out=DIR]`.
+"""`python -m lfnd_jax.demos.train_experts env=walker2d size=gpu [trainer overrides] [out=DIR] [time_budget_s=S]`.
 
 Trains an expert with our PPO (`method=rl` unless overridden) and keeps a policy snapshot after
 every one of the schedule's `num_evals` chunks. Training itself does not stop to evaluate: once
@@ -10,6 +10,11 @@ immature policy is the one whose eval return is closest to a third of the expert
 `lfnd_jax/data/policies/<env>/`), their eval returns in the files' meta; DIR/run gets the
 resolved config, `summary.json` (schedule, timings, every snapshot's returns) and
 `learning_curve.png`.
+
+`time_budget_s` caps the training wall time (compile excluded): no chunk after the first
+starts once it is spent, and the snapshots taken so far are evaluated and written as usual, so
+a run that must fit a command's time limit still yields its policies (`summary.json` says
+where it stopped).
 """
 
 from __future__ import annotations
@@ -40,8 +45,9 @@ def pick_immature(returns: list[float], expert_index: int, fraction: float = 1 /
     return min(candidates, key=lambda i: abs(returns[i] - target))
 
 
-def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=print) -> dict:
-    """Train, evaluate every snapshot, write expert.msgpack and immature.msgpack; return their paths."""
+def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=print, time_budget_s: Optional[float] = None) -> dict:
+    """Train (for at most `time_budget_s` s of training), evaluate every snapshot, write
+    expert.msgpack and immature.msgpack; return their paths."""
     if not any(o.startswith("method=") for o in overrides):
         overrides = ["method=rl"] + overrides
     cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(config_lib.compose_config(overrides)))
@@ -66,6 +72,9 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
     snapshots, chunks, train_time = [], [], 0.0
     steps_per_chunk = sched.iters_per_eval * sched.env_steps_per_iter
     for c in range(sched.num_evals):
+        if c > 0 and time_budget_s is not None and train_time >= time_budget_s:
+            log(f"time budget of {time_budget_s:.0f} s spent after {c} of {sched.num_evals} chunks; evaluating those snapshots")
+            break
         t = time.time()
         state, m_iter = iterations(state)
         m_iter = jax.device_get(m_iter)
@@ -102,7 +111,9 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         device=device,
         schedule=dataclasses.asdict(sched),
         train_seconds=train_time,
-        train_sps=sched.num_iterations * sched.env_steps_per_iter / train_time,
+        train_sps=len(chunks) * steps_per_chunk / train_time,
+        time_budget_s=time_budget_s,
+        stopped_early=len(chunks) < sched.num_evals,
         eval_seconds=eval_time,
         snapshots=chunks,
     )
@@ -130,10 +141,14 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
 
 def main(argv: Optional[list] = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
-    out = next((a.split("=", 1)[1] for a in args if a.startswith("out=")), None)
-    overrides = [a for a in args if not a.startswith("out=")]
+    own = {key: a.split("=", 1)[1] for a in args for key in ("out", "time_budget_s") if a.startswith(f"{key}=")}
+    overrides = [a for a in args if a.split("=", 1)[0] not in ("out", "time_budget_s")]
     try:
-        train_experts(overrides, Path(out) if out else None)
+        try:
+            budget = float(own["time_budget_s"]) if "time_budget_s" in own else None
+        except ValueError:
+            raise config_lib.ConfigError(f"time_budget_s must be a number of seconds, got '{own['time_budget_s']}'") from None
+        train_experts(overrides, Path(own["out"]) if "out" in own else None, time_budget_s=budget)
     except (config_lib.ConfigError, DemoError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
