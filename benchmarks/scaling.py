@@ -6,8 +6,8 @@ num_envs sweep: `method=rl algo=ppo` at each num_envs (sequences per iteration =
 x num_minibatches, num_envs), so a large batch of envs unrolls once), next to the raw
 `env.step` ceiling at the same num_envs (`with_env_step`). Demo sweep: `method=lfnd algo=ppo`
 at `num_envs` with the env's shipped set cut or tiled (trajectories repeated in order, the last
-one cut) to exactly M instances, next to `method=rl` at the same size; overhead = 1 - SPS_lfnd /
-SPS_rl. All programs compile first, `compile_workers` at a time.
+one cut) to exactly M instances (the trainer pads them to N x T slots, `demo_slots`), next to
+`method=rl` at the same size; overhead = 1 - SPS_lfnd / SPS_rl. All programs compile first, `compile_workers` at a time.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def _case(s: dict, label: str, method: str, num_envs: int, env: Any, demos: Any 
     import jax
 
     trainer, env, _ = common.build_trainer(common.trainer_overrides(s, method, "ppo", num_envs, 1), env, demos)
-    return dict(label=label, method=method, num_envs=num_envs, trainer=trainer, abstract=jax.eval_shape(trainer.init, jax.random.key(0)), env=env)
+    return dict(label=label, method=method, num_envs=num_envs, trainer=trainer, abstract=jax.eval_shape(trainer.init, jax.random.key(0), trainer.demos), env=env)
 
 
 def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dict]]:
@@ -85,8 +85,9 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
     for m in s["demo_instances"]:
         cases.append(_case(s, f"lfnd_ppo@{s['num_envs']},M={m}", "lfnd", s["num_envs"], env, tiled_demos(shipped, m)))
         cases[-1]["demo_instances"] = m
+        cases[-1]["demo_slots"] = int(cases[-1]["trainer"].demos.valid.shape[0])
     for c in cases:
-        c["program"] = common.Program(f"scaling/{c['label']}", c["trainer"].iterations, (c["abstract"],))
+        c["program"] = common.Program(f"scaling/{c['label']}", c["trainer"].iterations, (c["abstract"], c["trainer"].demos))
         if s["with_env_step"] and c["method"] == "rl":
             sched = c["trainer"].schedule
             length = sched.num_unrolls * sched.unroll_length
@@ -100,11 +101,11 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 result["skipped"].append(f"{c['label']}: time budget spent")
                 continue
             trainer = c["trainer"]
-            state = jax.jit(trainer.init)(jax.random.key(0))
-            state, times = common.time_calls(c["program"].compiled, state, (), s["warmup"], s["repeats"])
+            state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+            state, times = common.time_calls(c["program"].compiled, state, (trainer.demos,), s["warmup"], s["repeats"])
             del state
             steps = trainer.schedule.env_steps_per_iter
-            row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"),
+            row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"), demo_slots=c.get("demo_slots"),
                        batch_size=trainer.schedule.batch_size, num_unrolls=trainer.schedule.num_unrolls,
                        env_steps_per_iter=steps, call_s=times, sps=steps / common.median(times), compile_s=c["program"].compile_s)
             if "stepper" in c and not deadline.passed():
@@ -148,8 +149,8 @@ def markdown(r: dict) -> str:
         f"LfND-PPO at {s['num_envs']} envs vs demo instances (shipped set cut/tiled):",
         "",
         common.table(
-            ["demo instances", "LfND-PPO SPS", "overhead vs PPO"],
-            [[c["demo_instances"], common.fmt(c["sps"]), common.fmt(100 * c["overhead_vs_ppo"], ".1f") + " %" if "overhead_vs_ppo" in c else "—"] for c in lfnd],
+            ["demo instances", "slots (N x T)", "LfND-PPO SPS", "overhead vs PPO"],
+            [[c["demo_instances"], c.get("demo_slots", "—"), common.fmt(c["sps"]), common.fmt(100 * c["overhead_vs_ppo"], ".1f") + " %" if "overhead_vs_ppo" in c else "—"] for c in lfnd],
         ),
     ]
     lines += [f"\nskipped: {x}" for x in r["skipped"]]

@@ -48,12 +48,14 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
     import jax
 
     trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
-    init_many = jax.vmap(trainer.init)
-    single = common.Program("seeds/single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0)),))
+    demos = trainer.demos  # the shipped set's instances for a demo method, else None; shared by every seed
+    init_many = jax.vmap(trainer.init, in_axes=(0, None))
+    single = common.Program("seeds/single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0), demos), demos))
     vmapped = {}
     for n in s["seeds"]:
         keys = jax.random.split(jax.random.key(0), n)
-        vmapped[n] = common.Program(f"seeds/vmap{n}", jax.vmap(trainer.iterations), (jax.eval_shape(init_many, keys),))
+        args = (jax.eval_shape(init_many, keys, demos), demos)
+        vmapped[n] = common.Program(f"seeds/vmap{n}", jax.vmap(trainer.iterations, in_axes=(0, None)), args)
 
     def measure(deadline: common.Deadline) -> dict:
         result = dict(benchmark="seeds", settings=s, meta=common.metadata(), cases=[], skipped=[])
@@ -64,16 +66,16 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 result["skipped"].append(f"{n} seeds: time budget spent")
                 continue
             keys = jax.random.split(jax.random.key(0), n)
-            states = jax.jit(init_many)(keys)
-            states, vtimes = common.time_calls(vmapped[n].compiled, states, (), s["warmup"], s["repeats"])
+            states = jax.jit(init_many)(keys, demos)
+            states, vtimes = common.time_calls(vmapped[n].compiled, states, (demos,), s["warmup"], s["repeats"])
             del states
-            singles = [init(k) for k in keys]
-            singles[0], _ = common.time_calls(single.compiled, singles[0], (), s["warmup"], 0)
+            singles = [init(k, demos) for k in keys]
+            singles[0], _ = common.time_calls(single.compiled, singles[0], (demos,), s["warmup"], 0)
             seq = []
             for _ in range(s["repeats"]):
                 t = time.perf_counter()
                 for i in range(n):
-                    singles[i], m = single.compiled(singles[i])
+                    singles[i], m = single.compiled(singles[i], demos)
                     jax.block_until_ready((singles[i], m))
                 seq.append(time.perf_counter() - t)
             del singles

@@ -98,7 +98,7 @@ def trainer_cases(s: dict, env_name: str, backend: str, labels: tuple, env: Any 
             env,
             demos if method != "rl" else None,
         )
-        state = jax.eval_shape(trainer.init, jax.random.key(0))
+        state = jax.eval_shape(trainer.init, jax.random.key(0), trainer.demos)
         cases.append(dict(label=label, method=method, algo=algo, trainer=trainer, abstract=state, env=env))
     return cases
 
@@ -108,8 +108,8 @@ def measure_trainer(case: dict, program: common.Program, s: dict) -> dict:
     import jax
 
     trainer = case["trainer"]
-    state = jax.jit(trainer.init)(jax.random.key(0))
-    state, times = common.time_calls(program.compiled, state, (), s["warmup"], s["repeats"])
+    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+    state, times = common.time_calls(program.compiled, state, (trainer.demos,), s["warmup"], s["repeats"])
     steps = trainer.schedule.env_steps_per_iter * trainer.schedule.iters_per_eval
     del state
     return dict(
@@ -175,7 +175,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
         reset, step_run = env_step_program(cases[0]["env"], s["num_envs"], rollout_len, sched.episode_length)
         stepper = common.Program(f"{env_name}/env_step", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2)))
         for c in cases:
-            c["program"] = common.Program(f"{env_name}/{c['label']}", c["trainer"].iterations, (c["abstract"],))
+            c["program"] = common.Program(f"{env_name}/{c['label']}", c["trainer"].iterations, (c["abstract"], c["trainer"].demos))
         envs.append(dict(name=env_name, backend=backend, labels=labels, cases=cases, reset=reset, stepper=stepper, steps=s["num_envs"] * rollout_len))
 
     def measure(deadline: common.Deadline) -> dict:

@@ -28,7 +28,7 @@ import numpy as np
 from experiments.sweep import git_revision, parse_options, resolved, run_cli, train_seeds
 from lfnd_jax import config as config_lib
 from lfnd_jax import weighting
-from lfnd_jax.demos import DemoError, Demonstrations, load_demos
+from lfnd_jax.demos import DemoError, Demonstrations, instances, load_demos
 from lfnd_jax.envs import make_env
 
 
@@ -70,8 +70,10 @@ def noise_identification(cfg: NoiseIdConfig, trainer_overrides: list[str], log=p
         raise DemoError(f"the {cfg.env} set has no `noisy` flags: nothing to identify")
 
     state, lfnd_metrics = train_seeds(lfnd_cfg, env, demos, cfg.seeds)
-    per_seed = np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None]  # [S, M]
-    traj_index = np.repeat(np.arange(demos.num_trajectories), demos.lengths)
+    inst = instances(demos, lfnd_cfg.env.discounting)  # the trainer's layout: valid instances first, then padding
+    valid = np.asarray(inst.valid)
+    per_seed = (np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid]  # [S, M]
+    traj_index = np.asarray(inst.traj_index)[valid]
     auroc = [
         float(weighting.auroc(weighting.trajectory_means(jnp.asarray(w), traj_index, demos.num_trajectories), ~demos.noisy))
         for w in per_seed

@@ -2,7 +2,10 @@
 
 The paper's noise-ratio study (Section 4.2): for each noise ratio, a demo set regenerated from
 the env's shipped expert and immature policies (10 trajectories, `demo_seed`), and the `table`
-study's variants on it (`experiments.sweep`, resumable per variant). Then the improvement ratio
+study's variants on it (`experiments.sweep.sweep_groups`): each variant trains every ratio's set
+and every seed in ONE compiled program (the sets share their shape, and the demo instances are
+a run-time argument), one group directory per ratio as `experiments.sweep` writes it; resumable
+per variant (a rerun trains only the ratios whose file is missing). Then the improvement ratio
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
 method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`.
 """
@@ -18,7 +21,7 @@ from typing import Optional
 import numpy as np
 
 from experiments.report import load_group, statistics
-from experiments.sweep import STUDIES, SweepConfig, parse_options, run_cli, sweep
+from experiments.sweep import STUDIES, SweepConfig, parse_options, run_cli, sweep_groups
 from lfnd_jax import config as config_lib
 
 
@@ -52,13 +55,11 @@ def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=p
         raise config_lib.ConfigError(f"ratios must be a comma list of numbers, got '{cfg.ratios}'") from None
     if cfg.variants is not None and "lfnd" not in cfg.variants.split(","):
         raise config_lib.ConfigError("variants must include lfnd (the study compares LfND with the others)")
-    groups = {}
-    for ratio in ratios:
-        sweep_cfg = SweepConfig(
-            study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out,
-            noise_ratio=ratio, demo_seed=cfg.demo_seed,
-        )
-        groups[ratio] = load_group(sweep(sweep_cfg, trainer_overrides, log))
+    sweep_cfg = SweepConfig(
+        study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed
+    )
+    group_dirs = sweep_groups(sweep_cfg, ratios, trainer_overrides, log)
+    groups = {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)}
     return dict(env=cfg.env, algo=cfg.algo, ratios=ratios, improvement=improvement_ratios(groups))
 
 

@@ -1,10 +1,13 @@
 """`python -m experiments.sweep study=table env=walker2d algo=ppo seeds=5 out=DIR [-- TRAINER_OVERRIDES]`.
 
 Runs the variants of one study on one (env, algo): each variant is all its seeds `vmap`-ed in
-one jitted `train_fn` program (seed s is exactly `python -m lfnd_jax.train seed=s`), and writes
-`DIR/<env>_<algo>[_nr<ratio>]/<variant>.json` (eval-return curves per seed, per-evaluation
-means of the demo-weight metrics, timings, device, git revision, the overrides). A variant whose
-file exists is skipped, so a study can be run in pieces that fit a time limit and resumed.
+one jitted program (seed s is `python -m lfnd_jax.train seed=s` up to float rounding), and
+writes `DIR/<env>_<algo>[_nr<ratio>]/<variant>.json` (eval-return curves per seed,
+per-evaluation means of the demo-weight metrics, timings, device, git revision, the overrides).
+A variant whose file exists is skipped, so a study can be run in pieces that fit a time limit and
+resumed. `sweep_groups` is the same on several demo sets (`experiments.noise_ratio`'s ratios):
+the demo instances are a run-time argument of the trainer, so each variant trains every set it
+has not done yet, times every seed, in one program (`jit(vmap(vmap(train)))` over sets x seeds).
 
 Options (key=value): `study` (table | weighting; which variants), `variants` (comma list to run
 a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n-1), `out`,
@@ -21,17 +24,18 @@ import sys
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from lfnd_jax import config as config_lib
+from lfnd_jax import demos as demos_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
 from lfnd_jax.provenance import git_revision
-from lfnd_jax.trainer import make_train_fn
+from lfnd_jax.trainer import make_trainer
 
 # The paper's Table 1-2 columns and its weighting study (Section 4.4), as trainer overrides.
 STUDIES = {
@@ -104,18 +108,19 @@ def selected(cfg: SweepConfig) -> dict[str, list[str]]:
     return {n: study[n] for n in study if n in names}
 
 
-def demo_set(cfg: SweepConfig, env, backend: str, group_dir: Path, episode_length: int) -> Demonstrations:
-    """The env's shipped set, or one regenerated at `noise_ratio` from the shipped policies."""
-    if cfg.noise_ratio is None:
+def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int) -> Demonstrations:
+    """The env's shipped set (`noise_ratio` None), or one regenerated at `noise_ratio` from the
+    shipped policies with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`."""
+    if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
     from lfnd_jax.demos.__main__ import DemosConfig, make_demos
 
-    path = group_dir / f"demos_nr{cfg.noise_ratio:g}_seed{cfg.demo_seed}.npz"
+    path = group_dir / f"demos_nr{noise_ratio:g}_seed{cfg.demo_seed}.npz"
     if path.exists():
         return load_demos(path, env.observation_size, env.action_size, episode_length)
     policies = POLICY_DIR / cfg.env
     demos_cfg = DemosConfig(
-        env=cfg.env, backend=backend, noise_ratio=cfg.noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
+        env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
         expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
     )
     return make_demos(demos_cfg)[0]
@@ -127,11 +132,23 @@ def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.S
     return train_cfg, config_lib.schedule(train_cfg)
 
 
+def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
+    """Seeds 0..n-1 of one config on every demo set in one jitted program: the sets' instances
+    stacked (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))`.
+    (final states, metrics) on the host with leading axes [set, seed]; `sets=None` (method=rl)
+    trains the seeds once, as a single set without demos."""
+    trainer = make_trainer(train_cfg, env)
+    keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
+    over_seeds = jax.vmap(trainer.train, in_axes=(0, None))
+    if sets is None:
+        return jax.device_get(jax.tree.map(lambda x: x[None], jax.jit(over_seeds)(keys, None)))
+    stacked = demos_lib.stack([trainer.instances(d) for d in sets])
+    return jax.device_get(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0)))(keys, stacked))
+
+
 def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
-    """Seeds 0..n-1 of one config, `vmap`-ed in one jitted `train_fn`: (final states, metrics) on the host."""
-    train_fn = jax.jit(jax.vmap(make_train_fn(train_cfg, env, demos)))
-    state, metrics = train_fn(jnp.stack([jax.random.key(s) for s in range(seeds)]))
-    return jax.device_get(state), jax.device_get(metrics)
+    """`train_sets` on one set (None for method=rl): (final states, metrics), leading axis [seed]."""
+    return jax.tree.map(lambda x: x[0], train_sets(train_cfg, env, None if demos is None else [demos], seeds))
 
 
 def run_cli(body: Callable[[], None]) -> int:
@@ -144,56 +161,87 @@ def run_cli(body: Callable[[], None]) -> int:
     return 0
 
 
-def run_variant(train_cfg, sched, env, demos: Optional[Demonstrations], seeds: int) -> dict:
-    """All seeds of one variant in one program; curves as lists [seed][evaluation]."""
+def run_variant(train_cfg, sched, env, sets: Optional[Sequence[Demonstrations]], seeds: int) -> list[dict]:
+    """All seeds of one variant on every set in one program (`train_sets`); per set (one for
+    `sets=None`), curves as lists [seed][evaluation]. `seconds` is the whole program's."""
     t = time.time()
-    _, metrics = train_seeds(train_cfg, env, demos, seeds)
+    _, metrics = train_sets(train_cfg, env, sets, seeds)
     seconds = time.time() - t
     per_eval = lambda x: np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval)
-    iteration = metrics["iteration"]
-    return dict(
-        env_steps=[(e + 1) * sched.iters_per_eval * sched.env_steps_per_iter for e in range(sched.num_evals)],
-        eval_return=np.asarray(metrics["eval"]["eval_return"]).tolist(),
-        eval_return_std=np.asarray(metrics["eval"]["eval_return_std"]).tolist(),
-        **{k: np.nanmean(per_eval(iteration[k]), axis=2).tolist() for k in ITERATION_STATS if k in iteration},
-        seconds=seconds,
-        env_steps_per_iter=sched.env_steps_per_iter,
-        num_iterations=sched.num_iterations,
-    )
+    results = []
+    for i in range(1 if sets is None else len(sets)):
+        iteration, evaluation = (jax.tree.map(lambda x: x[i], metrics[k]) for k in ("iteration", "eval"))
+        results.append(dict(
+            env_steps=[(e + 1) * sched.iters_per_eval * sched.env_steps_per_iter for e in range(sched.num_evals)],
+            eval_return=np.asarray(evaluation["eval_return"]).tolist(),
+            eval_return_std=np.asarray(evaluation["eval_return_std"]).tolist(),
+            **{k: np.nanmean(per_eval(iteration[k]), axis=2).tolist() for k in ITERATION_STATS if k in iteration},
+            seconds=seconds,
+            sets_in_program=1 if sets is None else len(sets),
+            env_steps_per_iter=sched.env_steps_per_iter,
+            num_iterations=sched.num_iterations,
+        ))
+    return results
 
 
-def sweep(cfg: SweepConfig, trainer_overrides: list[str], log=print) -> Path:
-    """Run every selected variant not done yet; return the group directory."""
+class Group(NamedTuple):
+    """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants' files."""
+
+    name: str
+    dir: Path
+    noise_ratio: Optional[float]
+    demos: Demonstrations
+
+
+def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trainer_overrides: list[str], log=print) -> list[Path]:
+    """Every selected variant on the demo set of each noise ratio (None: the env's shipped set),
+    one group directory per set; a variant trains the sets whose file is missing in one program
+    (without demos, `rl`, trains once and its result is written to each). Returns the directories."""
     variants = selected(cfg)
-    group = f"{cfg.env}_{cfg.algo}" + ("" if cfg.noise_ratio is None else f"_nr{cfg.noise_ratio:g}")
-    group_dir = Path(cfg.out) / group
-    group_dir.mkdir(parents=True, exist_ok=True)
     base = [f"env={cfg.env}", f"algo={cfg.algo}", *trainer_overrides]
     configs = {name: resolved(base + own) for name, own in variants.items()}  # all checked before compiling
     first_cfg, first_sched = next(iter(configs.values()))
     env = make_env(cfg.env, first_cfg.env.backend)
-    demos = demo_set(cfg, env, first_cfg.env.backend, group_dir, first_sched.episode_length)
-    returns = demos.returns()
+    groups = []
+    for ratio in noise_ratios:
+        name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
+        group_dir = Path(cfg.out) / name
+        group_dir.mkdir(parents=True, exist_ok=True)
+        groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
     for name, (train_cfg, sched) in configs.items():
-        path = group_dir / f"{name}.json"
-        if path.exists():
-            log(f"{group}/{name}: done before, skipped")
+        done = {g.name for g in groups if (g.dir / f"{name}.json").exists()}
+        for g in groups:
+            if g.name in done:
+                log(f"{g.name}/{name}: done before, skipped")
+        todo = [g for g in groups if g.name not in done]
+        if not todo:
             continue
         uses_demos = train_cfg.method.name in config_lib.DEMO_METHODS
-        result = run_variant(train_cfg, sched, env, demos if uses_demos else None, cfg.seeds)
-        result.update(
-            variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
-            overrides=base + variants[name], noise_ratio=cfg.noise_ratio, device=jax.devices()[0].device_kind,
-            git=git_revision(), demo_return_mean=float(returns.mean()),
-            demo_return_clean=float(returns[~demos.noisy].mean()) if (~demos.noisy).any() else None,
-            demo_return_noisy=float(returns[demos.noisy].mean()) if demos.noisy.any() else None,
-        )
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(result))
-        tmp.replace(path)
-        final = np.asarray(result["eval_return"])[:, -1]
-        log(f"{group}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile included), final eval {final.mean():.1f} ± {final.std():.1f}")
-    return group_dir
+        results = run_variant(train_cfg, sched, env, [g.demos for g in todo] if uses_demos else None, cfg.seeds)
+        for g, result in zip(todo, results if uses_demos else results * len(todo)):
+            returns, noisy = g.demos.returns(), g.demos.noisy
+            result = dict(
+                result, variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
+                overrides=base + variants[name], noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
+                git=git_revision(), demo_return_mean=float(returns.mean()),
+                demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
+                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None,
+            )
+            path = g.dir / f"{name}.json"
+            tmp = path.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(result))
+            tmp.replace(path)
+            final = np.asarray(result["eval_return"])[:, -1]
+            log(
+                f"{g.name}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile included; "
+                f"{result['sets_in_program']} set(s) in the program), final eval {final.mean():.1f} ± {final.std():.1f}"
+            )
+    return [g.dir for g in groups]
+
+
+def sweep(cfg: SweepConfig, trainer_overrides: list[str], log=print) -> Path:
+    """Run every selected variant not done yet on `cfg.noise_ratio`'s set; return the group directory."""
+    return sweep_groups(cfg, [cfg.noise_ratio], trainer_overrides, log)[0]
 
 
 def main(argv: Optional[list] = None) -> int:

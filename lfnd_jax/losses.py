@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import jax
 import jax.numpy as jnp
 
@@ -24,21 +26,31 @@ def value_loss(values: jax.Array, targets: jax.Array) -> jax.Array:
     return 0.5 * jnp.mean((values - targets) ** 2)
 
 
-def bc_loss(demo_log_prob: jax.Array, weights: jax.Array) -> jax.Array:
+def masked_mean(x: jax.Array, mask: Optional[jax.Array] = None) -> jax.Array:
+    """Mean of `x` over the entries where `mask` is True (a padded demo set's valid instances);
+    over all entries when `mask` is None. Masked-out entries never reach the result, nor its gradient."""
+    if mask is None:
+        return jnp.mean(x)
+    return jnp.sum(jnp.where(mask, x, 0.0)) / jnp.sum(mask)
+
+
+def bc_loss(demo_log_prob: jax.Array, weights: jax.Array, valid: Optional[jax.Array] = None) -> jax.Array:
     """Weighted cross-entropy on demo actions (Eq. 2): mean over instances of -w log pi(a*|s).
 
     The paper writes a plain sum; dividing by the number of instances makes the loss's scale
     independent of how many demonstrations there are, so lambda means the same for any set.
+    `valid` masks a padded set: the mean is over its valid instances only.
     """
-    return jnp.mean(-weights * demo_log_prob)
+    return masked_mean(-weights * demo_log_prob, valid)
 
 
-def imitation_loss(demo_log_prob: jax.Array) -> jax.Array:
+def imitation_loss(demo_log_prob: jax.Array, valid: Optional[jax.Array] = None) -> jax.Array:
     """Behaviour cloning (IL, LbA's pre-training): mean over instances of -log pi(a*|s).
 
     Eq. 2 with every weight 1, i.e. `bc_loss(demo_log_prob, 1)`: every demonstration counts alike.
+    `valid` masks a padded set as in `bc_loss`.
     """
-    return -jnp.mean(demo_log_prob)
+    return -masked_mean(demo_log_prob, valid)
 
 
 def discriminator_loss(agent_logits: jax.Array, demo_logits: jax.Array) -> jax.Array:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -20,12 +22,19 @@ def init(size: int) -> RunningStats:
     return RunningStats(jnp.zeros(()), jnp.zeros((size,)), jnp.zeros((size,)))
 
 
-def update(stats: RunningStats, x: jax.Array) -> RunningStats:
-    """Fold a batch [..., obs] in (Chan et al.'s parallel variance update)."""
+def update(stats: RunningStats, x: jax.Array, mask: Optional[jax.Array] = None) -> RunningStats:
+    """Fold a batch [..., obs] in (Chan et al.'s parallel variance update); with `mask` [...],
+    only the rows where it is True (a padded demo set's valid instances)."""
     x = x.reshape(-1, x.shape[-1])
-    n = jnp.asarray(x.shape[0], jnp.float32)
-    batch_mean = x.mean(axis=0)
-    batch_m2 = ((x - batch_mean) ** 2).sum(axis=0)
+    if mask is None:
+        n = jnp.asarray(x.shape[0], jnp.float32)
+        batch_mean = x.mean(axis=0)
+        batch_m2 = ((x - batch_mean) ** 2).sum(axis=0)
+    else:
+        keep = mask.reshape(-1, 1)
+        n = jnp.sum(keep).astype(jnp.float32)
+        batch_mean = jnp.where(keep, x, 0.0).sum(axis=0) / n
+        batch_m2 = jnp.where(keep, (x - batch_mean) ** 2, 0.0).sum(axis=0)
     count = stats.count + n
     delta = batch_mean - stats.mean
     mean = stats.mean + delta * n / count

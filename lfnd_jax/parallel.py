@@ -2,7 +2,8 @@
 
 A 1-D `Mesh` of axis `data` over the first `n` local devices; in a `TrainState`, every leaf of
 `env_state` (leading axis = num_envs) gets `NamedSharding(mesh, P('data'))`, params, optimizer
-state, normaliser, key and counter `NamedSharding(mesh, P())`. The jitted iteration is the same
+state, normaliser, key and counter `NamedSharding(mesh, P())`; the demo instances, an argument
+of their own, are replicated too. The jitted iteration is the same
 program as on one device and GSPMD partitions it from those shardings, so results match one
 device up to the order of float sums. What GSPMD does with it (checked in the compiled HLO on 2
 CPU devices): each device steps its own envs, then the rollout is all-gathered once per
@@ -60,17 +61,27 @@ def state_shardings(state: Any, mesh: Mesh) -> Any:
     return shardings.replace(env_state=jax.tree.map(lambda _: batch, state.env_state))
 
 
-def jit_step(fn: Callable, shardings: Optional[Any]) -> Any:
-    """`jax.jit(fn, donate_argnums=0)` for `fn(state) -> (state, metrics)`; with `shardings`,
-    the state keeps them and the metrics come back replicated."""
+def _replicated(shardings: Any) -> NamedSharding:
+    return NamedSharding(jax.tree.leaves(shardings)[0].mesh, PartitionSpec())
+
+
+def jit_step(fn: Callable, shardings: Optional[Any], num_args: int = 1) -> Any:
+    """`jax.jit(fn, donate_argnums=0)` for `fn(state, *rest) -> (state, metrics)` with
+    `num_args` arguments in all; with `shardings`, the state keeps them, the other arguments
+    (the demo instances) are replicated and the metrics come back replicated."""
     if shardings is None:
         return jax.jit(fn, donate_argnums=0)
-    mesh = jax.tree.leaves(shardings)[0].mesh
-    return jax.jit(fn, donate_argnums=0, in_shardings=(shardings,), out_shardings=(shardings, NamedSharding(mesh, PartitionSpec())))
+    replicated = _replicated(shardings)
+    return jax.jit(fn, donate_argnums=0, in_shardings=(shardings,) + (replicated,) * (num_args - 1), out_shardings=(shardings, replicated))
 
 
-def place(init: Callable, key: jax.Array, state: Optional[Any], shardings: Optional[Any]) -> Any:
-    """A fresh `init(key)` laid out by `shardings`, or a restored `state` moved onto them."""
+def replicate(tree: Any, shardings: Optional[Any]) -> Any:
+    """`tree` (e.g. the demo instances; None passes through) copied onto every device of `shardings`' mesh."""
+    return tree if shardings is None else jax.device_put(tree, _replicated(shardings))
+
+
+def place(init: Callable, key: jax.Array, demos: Any, state: Optional[Any], shardings: Optional[Any]) -> Any:
+    """A fresh `init(key, demos)` laid out by `shardings`, or a restored `state` moved onto them."""
     if state is None:
-        return jax.jit(init)(key) if shardings is None else jax.jit(init, out_shardings=shardings)(key)
+        return jax.jit(init)(key, demos) if shardings is None else jax.jit(init, out_shardings=shardings)(key, demos)
     return state if shardings is None else jax.device_put(state, shardings)

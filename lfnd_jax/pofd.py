@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from lfnd_jax import demos as demos_lib
 from lfnd_jax import losses
 from lfnd_jax import normalize as norm
 from lfnd_jax.networks import MLP
@@ -51,22 +52,23 @@ def update(
     optimizer: optax.GradientTransformation,
     stats: norm.RunningStats,
     agent: tuple[jax.Array, jax.Array],
-    demos: tuple[jax.Array, jax.Array],
+    demos: tuple[jax.Array, jax.Array, jax.Array],
     key: jax.Array,
     num_steps: int,
 ) -> tuple[dict, optax.OptState, jax.Array]:
     """`num_steps` Adam steps on `losses.discriminator_loss` (a `lax.scan`).
 
     `agent` = (obs [N, obs], actions [N, act]) is shuffled and cut into `num_steps` minibatches of
-    N // num_steps pairs; each is matched by as many demo pairs drawn at random from `demos`, so
-    the two classes weigh the same. Returns (params, opt_state, mean loss over the steps).
+    N // num_steps pairs; each is matched by as many demo pairs drawn at random from `demos` =
+    (obs, actions, valid) among its valid pairs (a padded set, `demos.DemoInstances`), so the two
+    classes weigh the same. Returns (params, opt_state, mean loss over the steps).
     """
     agent_obs, agent_actions = agent
-    demo_obs, demo_actions = demos
+    demo_obs, demo_actions, demo_valid = demos
     perm_key, demo_key = jax.random.split(key)
     size = agent_obs.shape[0] // num_steps
     agent_idx = jax.random.permutation(perm_key, agent_obs.shape[0])[: size * num_steps].reshape(num_steps, size)
-    demo_idx = jax.random.randint(demo_key, (num_steps, size), 0, demo_obs.shape[0])
+    demo_idx = demos_lib.sample(demo_key, (num_steps, size), demo_valid)
 
     def loss(p, a_idx, d_idx):
         return losses.discriminator_loss(

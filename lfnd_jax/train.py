@@ -1,7 +1,8 @@
 """The host loop and CLI: `python -m lfnd_jax.train env=walker2d [method=lfnd] [size=gpu] ...`.
 
 The loop runs the two halves of `Trainer.chunk` — `iterations` and `evaluate`, each one XLA
-program compiled once — `num_evals` times, so the same key gives the same run as `train_fn`.
+program compiled once, the demo instances an argument of `iterations` — `num_evals` times, so
+the same key gives the same run as `train_fn`.
 SPS counts training time only (like brax's `training/sps`); evaluation is timed apart. Between
 chunks it prints a progress line and writes the run directory:
 `config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack`,
@@ -171,7 +172,7 @@ def run(
     key = jax.random.key(cfg.seed)
     shardings = None
     if num_devices > 1:
-        shardings = parallel.state_shardings(jax.eval_shape(trainer.init, key), parallel.make_mesh(num_devices))
+        shardings = parallel.state_shardings(jax.eval_shape(trainer.init, key, trainer.demos), parallel.make_mesh(num_devices))
     log(
         f"lfnd_jax: env={cfg.env.name} ({cfg.env.backend}) algo={cfg.algo.name} method={cfg.method.name} "
         f"seed={cfg.seed} | {size_note} | device {jax.devices()[0].device_kind}, {devices_note} | "
@@ -192,7 +193,7 @@ def run(
             mngr = checkpoint.manager(run_dir, cfg.keep_checkpoints)
         latest = None if mngr is None or not resume else mngr.latest_step()
         if latest is not None:
-            state, progress = checkpoint.restore(mngr, latest, jax.eval_shape(trainer.init, key))
+            state, progress = checkpoint.restore(mngr, latest, jax.eval_shape(trainer.init, key, trainer.demos))
             log(f"resumed from {checkpoint.directory(run_dir) / str(latest)} ({progress['evals_done']}/{sched.num_evals} evals done)")
         elif resume:
             log(f"no checkpoint in {checkpoint.directory(run_dir)} yet: starting {run_dir} from the beginning")
@@ -227,13 +228,21 @@ def run(
 
 def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], shardings: Optional[Any] = None) -> tuple[TrainState, Any, Any]:
     """(state, iterations, evaluate): the loop's two programs AOT-compiled for the state's shapes,
-    and `init(key)` run when no (restored) `state` is given. The three compile concurrently, from
-    abstract shapes: XLA compiles in parallel threads, so this takes about the longest of them."""
-    abstract = jax.eval_shape(trainer.init, key) if state is None else state
+    and `init(key, demos)` run when no (restored) `state` is given. `iterations(state)` passes
+    the trainer's demo instances (`Trainer.demos`) as the program's argument. The three compile
+    concurrently, from abstract shapes: XLA compiles in parallel threads, so this takes about the
+    longest of them."""
+    demos = parallel.replicate(trainer.demos, shardings)
+    abstract = jax.eval_shape(trainer.init, key, demos) if state is None else state
     with ThreadPoolExecutor(2) as pool:
-        jobs = [pool.submit(lambda f=f: parallel.jit_step(f, shardings).lower(abstract).compile()) for f in (trainer.iterations, trainer.evaluate)]
-        state = parallel.place(trainer.init, key, state, shardings)
-        iterations, evaluate = (job.result() for job in jobs)
+        iterations_job = pool.submit(lambda: parallel.jit_step(trainer.iterations, shardings, 2).lower(abstract, demos).compile())
+        evaluate_job = pool.submit(lambda: parallel.jit_step(trainer.evaluate, shardings).lower(abstract).compile())
+        state = parallel.place(trainer.init, key, demos, state, shardings)
+        compiled_iterations, evaluate = iterations_job.result(), evaluate_job.result()
+
+    def iterations(state: TrainState) -> tuple[TrainState, dict]:
+        return compiled_iterations(state, demos)
+
     return state, iterations, evaluate
 
 

@@ -4,7 +4,15 @@ One training iteration — rollout, observation-statistics update, GAE, demo wei
 demo instance, the update on the joint loss (`algo=ppo`: all SGD epochs; `algo=trpo`: the
 natural-gradient step and the critic's epochs) — is `Trainer.iteration`, a single XLA program
 when jitted. `Trainer.chunk` scans `iters_per_eval` iterations and evaluates; `Trainer.train`
-scans all chunks, so `jax.jit(jax.vmap(train))(keys)` trains several seeds in one program.
+scans all chunks, so `jax.jit(jax.vmap(train, in_axes=(0, None)))(keys, demos)` trains several
+seeds in one program.
+
+The demonstrations are a run-time argument: `init(key, demos)`, `iteration(state, demos)`,
+`iterations`, `chunk` and `train(key, demos)` take a set's `DemoInstances` (`Trainer.instances`
+builds them; None for `method=rl`), padded to N * T instances with a validity mask. One compiled
+program therefore serves every set of the same N (trajectories) and T (padded length), and
+`jax.vmap(..., in_axes=(None, 0))` over stacked instances trains several sets at once.
+`make_train_fn(cfg, env, demos)` keeps the one-set form: `train_fn(key)` on the set it was given.
 
 Methods (`method=`, DESIGN.md section 3) differ in small per-method pieces picked once, when the
 trainer is built: what `init` adds (IL: demo observation statistics; LbA: behaviour-cloning
@@ -27,6 +35,7 @@ from flax import struct
 from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
 from lfnd_jax import guard
+from lfnd_jax import losses
 from lfnd_jax import normalize as norm
 from lfnd_jax import pofd
 from lfnd_jax import rollout as rollout_lib
@@ -50,23 +59,32 @@ class TrainState:
     iteration: jax.Array  # int32, iterations done
     disc_params: Any = ()  # method=pofd: the discriminator's params; () (an empty pytree) otherwise
     disc_opt_state: Any = ()  # method=pofd: the discriminator's Adam state; () otherwise
-    demo_weight_sum: Any = ()  # lfnd, lfnd_now: each demo instance's weight summed over iterations [M]
+    demo_weight_sum: Any = ()  # lfnd, lfnd_now: each demo instance's weight summed over iterations [N*T] (0 in the padding)
+
+
+Demos = Optional[demos_lib.DemoInstances]
 
 
 @dataclass(frozen=True)
 class Trainer:
-    """The pure pieces of one run. All take and return pytrees; none touches the host."""
+    """The pure pieces of one run. All take and return pytrees; none touches the host.
+
+    Those that read demonstrations take them as their last argument (`Demos`: a set's
+    instances, None for `method=rl`), never from a closure, so the set is data, not program.
+    """
 
     config: config_lib.TrainConfig
     schedule: config_lib.Schedule
     networks: Networks
-    init: Callable[[jax.Array], TrainState]
-    iteration: Callable[[TrainState], tuple[TrainState, Metrics]]
-    iterations: Callable[[TrainState], tuple[TrainState, Metrics]]  # iters_per_eval of them
+    demos: Demos  # the instances of the set given to `make_trainer` (None if none, or method=rl)
+    instances: Callable[[Any], demos_lib.DemoInstances]  # a set, checked for this env, at this gamma
+    init: Callable[[jax.Array, Demos], TrainState]
+    iteration: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]
+    iterations: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]  # iters_per_eval of them
     evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
     evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # vmappable over snapshots
-    chunk: Callable[[TrainState], tuple[TrainState, tuple[Metrics, Metrics]]]
-    train: Callable[[jax.Array], tuple[TrainState, Metrics]]
+    chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Metrics]]]
+    train: Callable[[jax.Array, Demos], tuple[TrainState, Metrics]]
 
 
 def raw_key(key: jax.Array) -> jax.Array:
@@ -76,18 +94,24 @@ def raw_key(key: jax.Array) -> jax.Array:
     return key
 
 
-def _demo_setup(cfg: config_lib.TrainConfig, env: Env, demos, episode_length: int):
-    if cfg.method.name not in config_lib.DEMO_METHODS:
-        return None
-    if demos is None:
-        raise config_lib.ConfigError(
-            f"method={cfg.method.name} needs demonstrations: pass demos=PATH (or a shipped set's name)"
-        )
-    if isinstance(demos, demos_lib.Demonstrations):
-        demos_lib.check(demos, "demos", env.observation_size, env.action_size, episode_length)
-    else:
-        demos = demos_lib.load_demos(demos, env.observation_size, env.action_size, episode_length)
-    return demos_lib.instances(demos, cfg.env.discounting)
+def _require_demos(method: str, demos: Any) -> None:
+    """A method that learns from demonstrations was given none: say so (a `ConfigError`)."""
+    if demos is None and method in config_lib.DEMO_METHODS:
+        raise config_lib.ConfigError(f"method={method} needs demonstrations: pass demos=PATH (or a shipped set's name)")
+
+
+def _instances_fn(cfg: config_lib.TrainConfig, env: Env, episode_length: int) -> Callable[[Any], demos_lib.DemoInstances]:
+    """`instances(demos)`: a `Demonstrations`, a shipped set's name or a `.npz` path, validated
+    against the env's sizes and the episode length, as padded instances with Q at the env's gamma."""
+
+    def instances(demos: Any) -> demos_lib.DemoInstances:
+        if isinstance(demos, demos_lib.Demonstrations):
+            demos_lib.check(demos, "demos", env.observation_size, env.action_size, episode_length)
+        else:
+            demos = demos_lib.load_demos(demos, env.observation_size, env.action_size, episode_length)
+        return demos_lib.instances(demos, cfg.env.discounting)
+
+    return instances
 
 
 def _base_algorithm(cfg: config_lib.TrainConfig, sched: config_lib.Schedule, lam: float):
@@ -124,13 +148,15 @@ def _base_algorithm(cfg: config_lib.TrainConfig, sched: config_lib.Schedule, lam
 def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     """Build the pure training functions for `cfg` (TrainConfig or Hydra config) on `env`.
 
-    `demos`: a `Demonstrations`, a shipped set's name or a `.npz` path; required by every method
-    in `config.DEMO_METHODS` (all but `rl`), ignored by `rl`.
+    `demos` (optional): a `Demonstrations`, a shipped set's name or a `.npz` path, validated and
+    kept as `Trainer.demos` (what `make_train_fn` trains on); ignored by `rl`. Every method in
+    `config.DEMO_METHODS` (all but `rl`) needs a set's instances passed to `init` and `iteration`.
     """
     cfg, _ = config_lib.resolve_size(config_lib.to_train_config(cfg))
     sched = config_lib.schedule(cfg)
     e, a, m = cfg.env, cfg.algo, cfg.method
-    inst = _demo_setup(cfg, env, demos, sched.episode_length)
+    instances = _instances_fn(cfg, env, sched.episode_length)
+    bound = None if demos is None or m.name not in config_lib.DEMO_METHODS else instances(demos)
     form = "uniform" if m.name == "lfnd_now" else m.weighting
 
     networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
@@ -156,34 +182,37 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             f"method.d_steps ({m.d_steps}) must be <= the pairs of one rollout ({sched.num_envs * rollout_length})"
         )
 
-    demo_pairs = () if inst is None else (inst.observations, inst.actions)
+    def demo_pairs(demos: demos_lib.DemoInstances) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """(observations, actions, valid): what behaviour cloning and the discriminator draw from."""
+        return demos.observations, demos.actions, demos.valid
 
-    def demo_statistics() -> norm.RunningStats:
-        """Observation statistics of the demo states (IL's fixed normaliser, LbA's starting one)."""
-        return norm.update(norm.init(env.observation_size), inst.observations)
+    def demo_statistics(demos: demos_lib.DemoInstances) -> norm.RunningStats:
+        """Observation statistics of the (valid) demo states (IL's fixed normaliser, LbA's starting one)."""
+        return norm.update(norm.init(env.observation_size), demos.observations, demos.valid)
 
-    def init_il(state: TrainState) -> TrainState:
-        return state.replace(normalizer=demo_statistics(), opt_state=bc_optimizer.init(state.params.policy))
+    def init_il(state: TrainState, demos: demos_lib.DemoInstances) -> TrainState:
+        return state.replace(normalizer=demo_statistics(demos), opt_state=bc_optimizer.init(state.params.policy))
 
-    def init_lba(state: TrainState) -> TrainState:
+    def init_lba(state: TrainState, demos: demos_lib.DemoInstances) -> TrainState:
         """`pretrain_steps` of behaviour cloning; the base algorithm's Adam state starts fresh after."""
         key, k_bc = jax.random.split(state.key)
-        stats = demo_statistics()
+        stats = demo_statistics(demos)
         opt_state = bc_optimizer.init(state.params.policy)
         params, _, _ = bc.update(
-            state.params, opt_state, bc_optimizer, networks, stats, *demo_pairs, k_bc, m.pretrain_steps,
+            state.params, opt_state, bc_optimizer, networks, stats, *demo_pairs(demos), k_bc, m.pretrain_steps,
             m.demo_batch_size,
         )
         return state.replace(params=params, normalizer=stats, key=key)
 
-    def init_pofd(state: TrainState) -> TrainState:
+    def init_pofd(state: TrainState, demos: demos_lib.DemoInstances) -> TrainState:
         key, k_disc = jax.random.split(state.key)
         disc_params = disc.init(k_disc)
         return state.replace(disc_params=disc_params, disc_opt_state=d_optimizer.init(disc_params), key=key)
 
-    method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd}.get(m.name, lambda state: state)
+    method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd}.get(m.name, lambda state, demos: state)
 
-    def init(key: jax.Array) -> TrainState:
+    def init(key: jax.Array, demos: Demos = None) -> TrainState:
+        _require_demos(m.name, demos)
         key = raw_key(key)
         key, k_params, k_env = jax.random.split(key, 3)
         params = networks.init(k_params)
@@ -197,57 +226,60 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             iteration=jnp.zeros((), jnp.int32),
         )
         if m.name in config_lib.JOINT_METHODS:
-            state = state.replace(demo_weight_sum=jnp.zeros(inst.q.shape))
-        return method_init(state)
+            state = state.replace(demo_weight_sum=jnp.zeros(demos.q.shape))
+        return method_init(state, demos)
 
-    def demo_weights(params: Params, stats: norm.RunningStats):
-        """Eqs. 5-7 for every demo instance; V is converted from the critic's scaled units."""
-        v = networks.values(params, stats, inst.observations) / e.reward_scaling
-        w = weighting.demo_weights(inst.q, v, form, m.delta)
-        per_traj = weighting.trajectory_means(w, inst.traj_index, inst.num_trajectories)
+    def demo_weights(params: Params, stats: norm.RunningStats, demos: demos_lib.DemoInstances):
+        """Eqs. 5-7 for every demo instance (0 in the padding), and their statistics over the
+        valid ones; V is converted from the critic's scaled units. AUROC is NaN for a set
+        without noisy flags (all False: no negatives)."""
+        v = networks.values(params, stats, demos.observations) / e.reward_scaling
+        w = jnp.where(demos.valid, weighting.demo_weights(demos.q, v, form, m.delta), 0.0)
+        per_traj = weighting.trajectory_means(w, demos.traj_index, demos.num_trajectories, demos.valid)
+        mean = lambda x: losses.masked_mean(x, demos.valid)
         stats_out = dict(
-            demo_weight_mean=w.mean(),
-            demo_weight_pos_frac=(w > 0).mean(),
-            demo_gain_mean=(inst.q - v).mean(),
-            demo_auroc=jnp.asarray(jnp.nan)
-            if inst.noisy is None
-            else weighting.auroc(per_traj, ~inst.noisy),
+            demo_weight_mean=mean(w),
+            demo_weight_pos_frac=mean(w > 0),
+            demo_gain_mean=mean(demos.q - v),
+            demo_auroc=weighting.auroc(per_traj, ~demos.noisy),
         )
-        return ppo.DemoBatch(inst.observations, inst.actions, w), stats_out
+        return ppo.DemoBatch(demos.observations, demos.actions, w, demos.valid), stats_out
 
-    def no_demos(params: Params, stats: norm.RunningStats) -> tuple[None, Metrics]:
+    def no_demos(params: Params, stats: norm.RunningStats, demos: Demos) -> tuple[None, Metrics]:
         return None, {}
 
     demo_batch_fn = demo_weights if m.name in config_lib.JOINT_METHODS else no_demos
 
-    def env_reward(state: TrainState, stats: norm.RunningStats, tr: rollout_lib.Transition, key: jax.Array):
+    def env_reward(state: TrainState, stats: norm.RunningStats, tr: rollout_lib.Transition, key: jax.Array, demos: Demos):
         return tr.reward, state, {}
 
-    def pofd_reward(state: TrainState, stats: norm.RunningStats, tr: rollout_lib.Transition, key: jax.Array):
+    def pofd_reward(
+        state: TrainState, stats: norm.RunningStats, tr: rollout_lib.Transition, key: jax.Array, demos: demos_lib.DemoInstances
+    ):
         """Train D on this rollout's pairs vs the demos, then reshape the reward with the new D
         (Kang et al.'s order). Returns (raw-unit reward [T, B], state with the new D, metrics)."""
         actions = jnp.tanh(tr.raw_action)
         flat = lambda x: x.reshape((-1, x.shape[-1]))
         agent_pairs = (flat(tr.obs), flat(actions))
         disc_params, disc_opt_state, d_loss = pofd.update(
-            disc, state.disc_params, state.disc_opt_state, d_optimizer, stats, agent_pairs, demo_pairs, key, m.d_steps
+            disc, state.disc_params, state.disc_opt_state, d_optimizer, stats, agent_pairs, demo_pairs(demos), key,
+            m.d_steps,
         )
         reward, metrics = pofd.reshape_reward(disc, disc_params, stats, tr.obs, actions, tr.reward, m.pofd_lambda)
-        metrics.update(
-            disc_loss=d_loss, disc_demo_prob=jax.nn.sigmoid(disc.logits(disc_params, stats, *demo_pairs)).mean()
-        )
+        demo_prob = jax.nn.sigmoid(disc.logits(disc_params, stats, demos.observations, demos.actions))
+        metrics.update(disc_loss=d_loss, disc_demo_prob=losses.masked_mean(demo_prob, demos.valid))
         return reward, state.replace(disc_params=disc_params, disc_opt_state=disc_opt_state), metrics
 
     shape_reward = pofd_reward if m.name == "pofd" else env_reward
 
-    def rl_iteration(state: TrainState) -> tuple[TrainState, Metrics]:
+    def rl_iteration(state: TrainState, demos: Demos) -> tuple[TrainState, Metrics]:
         """Rollout, statistics, (reshaped) reward, GAE, (demo weights), the base algorithm's update."""
         key, k_roll, k_update = jax.random.split(state.key, 3)
         env_state, tr = rollout_lib.rollout(
             train_env, networks, state.params, state.normalizer, state.env_state, k_roll, rollout_length
         )
         stats = norm.update(state.normalizer, tr.obs)
-        reward, state, metrics = shape_reward(state, stats, tr, jax.random.fold_in(k_update, 1))
+        reward, state, metrics = shape_reward(state, stats, tr, jax.random.fold_in(k_update, 1), demos)
         values = networks.values(state.params, stats, tr.obs)
         next_values = networks.values(state.params, stats, tr.next_obs)
         advantages, targets = rollout_lib.gae(
@@ -255,7 +287,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         )
         flat = lambda x: x.reshape((-1,) + x.shape[2:])
         batch = ppo.Batch(flat(tr.obs), flat(tr.raw_action), flat(tr.log_prob), flat(advantages), flat(targets))
-        demo_batch, demo_metrics = demo_batch_fn(state.params, stats)
+        demo_batch, demo_metrics = demo_batch_fn(state.params, stats, demos)
         metrics.update(demo_metrics)
         params, opt_state, loss_metrics = algo.update(
             state.params, state.opt_state, optimizer, networks, stats, hp, batch, demo_batch, k_update
@@ -278,7 +310,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         )
         return new_state, metrics
 
-    def il_iteration(state: TrainState) -> tuple[TrainState, Metrics]:
+    def il_iteration(state: TrainState, demos: demos_lib.DemoInstances) -> tuple[TrainState, Metrics]:
         """IL: `bc_steps` Adam steps of behaviour cloning; no rollout, no env reward, no critic.
 
         The env state is carried untouched; the curves' x-axis stays the schedule's env steps so
@@ -286,7 +318,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         """
         key, k_bc = jax.random.split(state.key)
         params, opt_state, nll = bc.update(
-            state.params, state.opt_state, bc_optimizer, networks, state.normalizer, *demo_pairs, k_bc, bc_steps,
+            state.params, state.opt_state, bc_optimizer, networks, state.normalizer, *demo_pairs(demos), k_bc, bc_steps,
             m.demo_batch_size,
         )
         metrics = dict(
@@ -295,7 +327,11 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         metrics[guard.METRIC] = guard.first_nonfinite(metrics, opt_state, params, state.normalizer)
         return state.replace(params=params, opt_state=opt_state, key=key, iteration=state.iteration + 1), metrics
 
-    iteration = il_iteration if m.name == "il" else rl_iteration
+    method_iteration = il_iteration if m.name == "il" else rl_iteration
+
+    def iteration(state: TrainState, demos: Demos = None) -> tuple[TrainState, Metrics]:
+        _require_demos(m.name, demos)
+        return method_iteration(state, demos)
 
     def evaluate_params(params: Params, stats: norm.RunningStats, key: jax.Array) -> Metrics:
         """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs."""
@@ -321,29 +357,38 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         key, k_eval = jax.random.split(state.key)
         return state.replace(key=key), evaluate_params(state.params, state.normalizer, k_eval)
 
-    def iterations(state: TrainState) -> tuple[TrainState, Metrics]:
-        return jax.lax.scan(lambda s, _: iteration(s), state, None, length=sched.iters_per_eval)
+    def iterations(state: TrainState, demos: Demos = None) -> tuple[TrainState, Metrics]:
+        return jax.lax.scan(lambda s, _: iteration(s, demos), state, None, length=sched.iters_per_eval)
 
-    def chunk(state: TrainState) -> tuple[TrainState, tuple[Metrics, Metrics]]:
-        state, metrics = iterations(state)
+    def chunk(state: TrainState, demos: Demos = None) -> tuple[TrainState, tuple[Metrics, Metrics]]:
+        state, metrics = iterations(state, demos)
         state, eval_metrics = evaluate(state)
         return state, (metrics, eval_metrics)
 
-    def train(key: jax.Array) -> tuple[TrainState, Metrics]:
-        state = init(key)
-        state, (per_iter, per_eval) = jax.lax.scan(lambda s, _: chunk(s), state, None, length=sched.num_evals)
+    def train(key: jax.Array, demos: Demos = None) -> tuple[TrainState, Metrics]:
+        """A whole run on `demos`; metrics as `make_train_fn`'s."""
+        state = init(key, demos)
+        state, (per_iter, per_eval) = jax.lax.scan(lambda s, _: chunk(s, demos), state, None, length=sched.num_evals)
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 
-    return Trainer(cfg, sched, networks, init, iteration, iterations, evaluate, evaluate_params, chunk, train)
+    return Trainer(cfg, sched, networks, bound, instances, init, iteration, iterations, evaluate, evaluate_params, chunk, train)
 
 
 def make_train_fn(cfg: Any, env: Env, demos: Optional[Any] = None) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:
-    """`train_fn(key) -> (TrainState, metrics)`: a whole run, pure, `jit`- and `vmap`-able.
+    """`train_fn(key) -> (TrainState, metrics)`: a whole run on `demos`, pure, `jit`- and `vmap`-able.
 
-    `metrics["iteration"][name]` has one entry per iteration (losses, approx KL, training
-    episode return, demo-weight mean, fraction w > 0, AUROC of per-trajectory mean weights for
-    clean vs noisy trajectories); `metrics["eval"][name]` one per evaluation, taken after every
-    `schedule.iters_per_eval` iterations.
+    `demos` as `make_trainer`'s, required by every method but `rl`; `train_fn` closes over its
+    instances (a new set compiles a new program: `Trainer.train(key, demos)` takes them as an
+    argument instead). `metrics["iteration"][name]` has one entry per iteration (losses, approx
+    KL, training episode return, demo-weight mean, fraction w > 0, AUROC of per-trajectory mean
+    weights for clean vs noisy trajectories); `metrics["eval"][name]` one per evaluation, taken
+    after every `schedule.iters_per_eval` iterations.
     """
-    return make_trainer(cfg, env, demos).train
+    trainer = make_trainer(cfg, env, demos)
+    _require_demos(trainer.config.method.name, trainer.demos)
+
+    def train_fn(key: jax.Array) -> tuple[TrainState, Metrics]:
+        return trainer.train(key, trainer.demos)
+
+    return train_fn

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from lfnd_jax.config import WEIGHTINGS, ConfigError
 
@@ -29,21 +30,26 @@ def demo_weights(q: jax.Array, v: jax.Array, form: str, delta: float = 10.0) -> 
     raise ConfigError(f"unknown method.weighting '{form}'; valid: {', '.join(WEIGHTINGS)}")
 
 
-def trajectory_means(w: jax.Array, traj_index: np.ndarray, num_trajectories: int) -> jax.Array:
-    """Mean instance weight of each demo trajectory ([M] weights -> [N])."""
-    total = jax.ops.segment_sum(w, traj_index, num_segments=num_trajectories)
-    count = np.bincount(traj_index, minlength=num_trajectories)
-    return total / np.maximum(count, 1)
+def trajectory_means(
+    w: jax.Array, traj_index: jax.Array, num_trajectories: int, valid: Optional[jax.Array] = None
+) -> jax.Array:
+    """Mean instance weight of each demo trajectory ([M] weights -> [N]); with `valid`, over the
+    valid instances only (a padded set's). A trajectory without instances gets 0."""
+    valid = jnp.ones(w.shape, bool) if valid is None else valid
+    total = jax.ops.segment_sum(jnp.where(valid, w, 0.0), traj_index, num_segments=num_trajectories)
+    count = jax.ops.segment_sum(valid.astype(w.dtype), traj_index, num_segments=num_trajectories)
+    return total / jnp.maximum(count, 1.0)
 
 
-def auroc(scores: jax.Array, positive: np.ndarray) -> jax.Array:
+def auroc(scores: jax.Array, positive: jax.Array) -> jax.Array:
     """Area under the ROC curve of `scores` for the boolean labels `positive` (ties count 1/2).
 
-    NaN when either class is empty. Labels are host constants, scores may be traced.
+    NaN when either class is empty. Scores and labels may both be traced (a demo set passed at
+    run time carries its labels as an array).
     """
-    positive = np.asarray(positive, bool)
-    if positive.all() or not positive.any():
-        return jnp.asarray(jnp.nan, jnp.float32)
-    pos, neg = scores[positive], scores[~positive]
-    diff = pos[:, None] - neg[None, :]
-    return jnp.mean((diff > 0) + 0.5 * (diff == 0))
+    positive = jnp.asarray(positive, bool)
+    pairs = positive[:, None] & ~positive[None, :]  # (positive i, negative j)
+    diff = scores[:, None] - scores[None, :]
+    wins = jnp.where(pairs, (diff > 0) + 0.5 * (diff == 0), 0.0)
+    count = jnp.sum(pairs)
+    return jnp.where(count > 0, jnp.sum(wins) / jnp.maximum(count, 1), jnp.nan).astype(jnp.float32)

@@ -67,21 +67,26 @@ def noisy_demos(pendulum_env, clean_demos):
     return concat(clean_demos, poor)
 
 
-def compiles_of_two_iterations(trainer, state) -> tuple[int, int]:
-    """Backend compiles (persistent cache off) during the first, and both, calls of the jitted
-    `trainer.iteration`: (1, 1) means one XLA program per iteration, compiled once."""
+def count_compiles(fn):
+    """`fn()` with the persistent cache off; returns (its result, the backend compiles it caused)."""
     compiles = []
     listener = lambda event, duration, **kw: compiles.append(event) if event == "/jax/core/compile/backend_compile_duration" else None
     jax.monitoring.register_event_duration_secs_listener(listener)
     cache = jax.config.jax_enable_compilation_cache
     jax.config.update("jax_enable_compilation_cache", False)
     try:
-        iteration = jax.jit(trainer.iteration)
-        state, _ = iteration(state)
-        first = len(compiles)
-        state, metrics = iteration(state)
-        jax.block_until_ready(metrics)
+        out = jax.block_until_ready(fn())
     finally:
         jax.config.update("jax_enable_compilation_cache", cache)
         jax.monitoring.unregister_event_duration_listener(listener)
-    return first, len(compiles)
+    return out, len(compiles)
+
+
+def compiles_of_two_iterations(trainer, state) -> tuple[int, int]:
+    """Backend compiles (persistent cache off) during the first, and both, calls of the jitted
+    `trainer.iteration` on the trainer's demo set: (1, 1) means one XLA program per iteration,
+    compiled once."""
+    iteration = jax.jit(trainer.iteration)
+    state, first = count_compiles(lambda: iteration(state, trainer.demos)[0])
+    _, second = count_compiles(lambda: iteration(state, trainer.demos))
+    return first, first + second

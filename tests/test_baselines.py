@@ -84,7 +84,8 @@ def test_discriminator_steps_separate_agent_from_demo_pairs():
     params = disc.init(k3)
     optimizer = optax.adam(1e-2)
     before = losses.discriminator_loss(disc.logits(params, stats, *agent), disc.logits(params, stats, *demos))
-    new, _, mean_loss = jax.jit(lambda p, k: pofd.update(disc, p, optimizer.init(p), optimizer, stats, agent, demos, k, 20))(
+    demo_pairs = (*demos, jnp.ones(64, bool))
+    new, _, mean_loss = jax.jit(lambda p, k: pofd.update(disc, p, optimizer.init(p), optimizer, stats, agent, demo_pairs, k, 20))(
         params, k4
     )
     after = losses.discriminator_loss(disc.logits(new, stats, *agent), disc.logits(new, stats, *demos))
@@ -126,8 +127,12 @@ def test_baseline_config_rejects(field, value, pattern):
 
 @pytest.mark.parametrize("method", ["il", "lba", "pofd"])
 def test_baselines_need_demos(pendulum_env, method):
+    cfg = compose_config(PENDULUM + [f"method={method}"])
     with pytest.raises(C.ConfigError, match=f"method={method} needs demonstrations"):
-        make_trainer(compose_config(PENDULUM + [f"method={method}"]), pendulum_env, None)
+        make_train_fn(cfg, pendulum_env, None)
+    trainer = make_trainer(cfg, pendulum_env)  # a trainer for sets passed at run time
+    with pytest.raises(C.ConfigError, match=f"method={method} needs demonstrations"):
+        jax.eval_shape(trainer.init, jax.random.key(0), None)
 
 
 def test_pofd_rejects_more_discriminator_steps_than_pairs(pendulum_env, clean_demos):
@@ -146,18 +151,19 @@ def test_lba_pretraining_lowers_demo_nll(pendulum_env, clean_demos):
     lba_cfg = lambda steps: compose_config(PENDULUM + ["method=lba", f"method.pretrain_steps={steps}"])
     lba = make_trainer(lba_cfg(200), pendulum_env, clean_demos)
     rl = make_trainer(compose_config(PENDULUM + ["method=rl"]), pendulum_env)
-    lba_state, rl_state = jax.jit(lba.init)(key), jax.jit(rl.init)(key)
+    lba_state, rl_state = jax.jit(lba.init)(key, lba.demos), jax.jit(rl.init)(key)
     inst = instances(clean_demos, 0.97)
-    # LbA's normaliser starts as the demo states' statistics.
-    np.testing.assert_allclose(lba_state.normalizer.mean, inst.observations.mean(0), rtol=1e-4, atol=1e-5)
-    assert lba_state.normalizer.count == inst.observations.shape[0]
-    nll = lambda params: float(bc.demo_nll(params, lba.networks, lba_state.normalizer, inst.observations, inst.actions))
+    valid = np.asarray(inst.valid)
+    # LbA's normaliser starts as the (valid) demo states' statistics.
+    np.testing.assert_allclose(lba_state.normalizer.mean, np.asarray(inst.observations)[valid].mean(0), rtol=1e-4, atol=1e-5)
+    assert lba_state.normalizer.count == clean_demos.lengths.sum() == inst.num_valid
+    nll = lambda params: float(bc.demo_nll(params, lba.networks, lba_state.normalizer, inst.observations, inst.actions, inst.valid))
     before, after = nll(rl_state.params), nll(lba_state.params)
     assert after < before - 0.25, (before, after)
     for a, b in zip(jax.tree.leaves(lba_state.params.value), jax.tree.leaves(rl_state.params.value)):
         np.testing.assert_array_equal(a, b)
     # Zero pre-training steps: exactly rl's initial policy.
-    untrained = jax.jit(make_trainer(lba_cfg(0), pendulum_env, clean_demos).init)(key)
+    untrained = jax.jit(make_trainer(lba_cfg(0), pendulum_env).init)(key, inst)
     for a, b in zip(jax.tree.leaves(untrained.params), jax.tree.leaves(rl_state.params)):
         np.testing.assert_array_equal(a, b)
 
@@ -202,7 +208,7 @@ def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, m
 def test_one_pofd_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     """Rollout, discriminator steps, reshaped reward and the PPO epochs: one executable, compiled once."""
     trainer = make_trainer(compose_config(PENDULUM + ["method=pofd"]), pendulum_env, noisy_demos)
-    state = jax.jit(trainer.init)(jax.random.key(0))
+    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
     assert compiles_of_two_iterations(trainer, state) == (1, 1)
 
 

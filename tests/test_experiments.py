@@ -5,14 +5,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
 from experiments.report import report
 from experiments.summarize import main as summarize
+from experiments.sweep import STUDIES, resolved
 from experiments.sweep import main as sweep_main
-from lfnd_jax import load_demos
+from lfnd_jax import load_demos, make_env, make_train_fn
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,8 +100,10 @@ def test_noise_identification_at_toy_size(tmp_path):
     assert (out / "noise_identification.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_noise_ratio_study_at_toy_size(tmp_path):
-    """Two noise ratios, rl vs lfnd, 2 seeds: one group per ratio and the improvement table."""
+def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
+    """Two noise ratios, rl vs lfnd, 2 seeds: one group per ratio and the improvement table. LfND
+    trains both ratios' sets in one program (rl, without demos, once for both); its curve at a
+    ratio is a single-set `make_train_fn` run's; a rerun skips every variant."""
     args = ["env=inverted_pendulum", "algo=ppo", "ratios=0.2,0.8", "variants=rl,lfnd", "seeds=2", f"out={tmp_path}"]
     trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     assert noise_ratio_main(args + trainer) == 0
@@ -111,4 +115,21 @@ def test_noise_ratio_study_at_toy_size(tmp_path):
         g = group(ratio)
         expected = np.mean(np.mean(g["lfnd"]["eval_return"], axis=1)) / np.mean(np.mean(g["rl"]["eval_return"], axis=1))
         assert np.isclose(value, expected)
+        assert (g["lfnd"]["sets_in_program"], g["rl"]["sets_in_program"], g["lfnd"]["noise_ratio"]) == (2, 1, ratio)
+    assert group(0.2)["rl"]["eval_return"] == group(0.8)["rl"]["eval_return"]
+
+    # seed 1 at ratio 0.8 from the two-ratio program = a single-set run of that seed
+    demos = load_demos(tmp_path / "inverted_pendulum_ppo_nr0.8" / "demos_nr0.8_seed0.npz")
+    cfg, sched = resolved(["env=inverted_pendulum", "algo=ppo", *trainer[1:], *STUDIES["table"]["lfnd"]])
+    env = make_env("inverted_pendulum", "generalized")
+    _, single = jax.device_get(jax.jit(make_train_fn(cfg, env, demos))(jax.random.key(1)))
+    lfnd = group(0.8)["lfnd"]
+    np.testing.assert_allclose(lfnd["eval_return"][1], single["eval"]["eval_return"], rtol=1e-5)
+    for k in ("demo_weight_mean", "demo_auroc"):
+        per_eval = np.nanmean(single["iteration"][k].reshape(sched.num_evals, -1), axis=1)
+        np.testing.assert_allclose(lfnd[k][1], per_eval, rtol=1e-5, err_msg=k)
+
+    capsys.readouterr()
+    assert noise_ratio_main(args + trainer) == 0
+    assert capsys.readouterr().out.count("done before, skipped") == 4
     assert noise_ratio_main(["variants=rl,il"]) == 2

@@ -76,7 +76,7 @@ def test_one_training_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     """Rollout, GAE, demo weights and every SGD epoch compile into a single executable."""
     cfg = compose_config(PENDULUM + ["method=lfnd"])
     trainer = make_trainer(cfg, pendulum_env, noisy_demos)
-    state = jax.jit(trainer.init)(jax.random.key(0))
+    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
     first, total = compiles_of_two_iterations(trainer, state)
     assert first == 1, "the first iteration must compile exactly one program"
     assert total == 1, "the second iteration must not compile anything"

@@ -195,7 +195,7 @@ def synthetic():
     log_prob = jnp.sum(-0.5 * ((u - loc) / scale) ** 2 - jnp.log(scale) - 0.5 * jnp.log(2 * jnp.pi), -1)
     batch = Batch(obs, u, log_prob, u[:, 0] + 0.5 * jax.random.normal(k[2], (64,)), jax.random.normal(k[3], (64,)))
     demo_obs = jax.random.normal(k[4], (32, OBS))
-    demos = DemoBatch(demo_obs, jnp.tanh(demo_obs[:, :ACT]), jax.random.uniform(k[5], (32,), maxval=2.0))
+    demos = DemoBatch(demo_obs, jnp.tanh(demo_obs[:, :ACT]), jax.random.uniform(k[5], (32,), maxval=2.0), jnp.ones(32, bool))
     optimizer = optax.adam(1e-3)
     update = jax.jit(trpo.update, static_argnums=(2, 3))
     return nets, params, stats, batch, demos, optimizer, update
@@ -323,7 +323,7 @@ def test_trpo_learns_inverted_pendulum(trpo_runs, random_return, method):
 def test_one_trpo_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     """Rollout, demo weights, CG, line search and the critic's epochs: one executable, compiled once."""
     trainer = make_trainer(compose_config(PENDULUM + ["algo=trpo", "method=lfnd"]), pendulum_env, noisy_demos)
-    state = jax.jit(trainer.init)(jax.random.key(0))
+    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
     first, total = compiles_of_two_iterations(trainer, state)
     assert first == 1, "the first iteration must compile exactly one program"
     assert total == 1, "the second iteration must not compile anything"

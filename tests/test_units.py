@@ -465,19 +465,24 @@ def test_save_load_round_trip(tmp_path):
     assert D.load_demos(str(tmp_path / "nonoisy.npz")).noisy is None
 
 
-def test_instances_flatten_valid_steps():
+def test_instances_flatten_valid_steps_then_pad():
     obs, act, rew = _ragged()
     d = D.Demonstrations.from_arrays(obs, act, rew, noisy=[False, True, False])
     inst = D.instances(d, 0.9)
-    assert inst.observations.shape == (8, 2) and inst.actions.shape == (8, 1) and inst.q.shape == (8,)
-    np.testing.assert_array_equal(inst.traj_index, [0, 0, 0, 1, 2, 2, 2, 2])
-    np.testing.assert_array_equal(inst.observations, np.concatenate(obs))
-    np.testing.assert_array_equal(inst.actions, np.concatenate(act))
-    # q = returns-to-go at the valid steps (gamma 0.9), by hand:
+    # N * T = 3 * 4 = 12 slots: the 8 valid instances first, in trajectory order, then 4 of padding
+    assert inst.observations.shape == (12, 2) and inst.actions.shape == (12, 1) and inst.q.shape == (12,)
+    np.testing.assert_array_equal(inst.valid, [True] * 8 + [False] * 4)
+    assert int(inst.num_valid) == 8
+    np.testing.assert_array_equal(inst.traj_index, [0, 0, 0, 1, 2, 2, 2, 2, 0, 0, 0, 0])
+    np.testing.assert_array_equal(inst.observations, np.concatenate(obs + [np.zeros((4, 2))]))
+    np.testing.assert_array_equal(inst.actions, np.concatenate(act + [np.zeros((4, 1))]))
+    # q = returns-to-go at the valid steps (gamma 0.9), by hand, then 0:
     # traj 0 [5.23, 4.7, 3]; traj 1 [5]; traj 2 [3.439, 2.71, 1.9, 1]
-    np.testing.assert_allclose(inst.q, [5.23, 4.7, 3.0, 5.0, 3.439, 2.71, 1.9, 1.0], **F32)
+    np.testing.assert_allclose(inst.q, [5.23, 4.7, 3.0, 5.0, 3.439, 2.71, 1.9, 1.0, 0, 0, 0, 0], **F32)
     assert inst.num_trajectories == 3
     np.testing.assert_array_equal(inst.noisy, [False, True, False])
+    # no flags: all False (so the AUROC, with no noisy class, is NaN)
+    np.testing.assert_array_equal(D.instances(dataclasses.replace(d, noisy=None), 0.9).noisy, [False] * 3)
 
 
 # --- validation errors: build a valid dict, break one thing, save with np.savez, load ---------

@@ -2,20 +2,31 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import jax
 import jax.numpy as jnp
 import optax
 
+from lfnd_jax import demos as demos_lib
 from lfnd_jax import distributions as dist
 from lfnd_jax import losses
 from lfnd_jax.networks import Networks, Params
 from lfnd_jax.normalize import RunningStats
 
 
-def demo_nll(params: Params, networks: Networks, stats: RunningStats, obs: jax.Array, actions: jax.Array) -> jax.Array:
-    """`losses.imitation_loss` of the policy on the demo pairs (obs [M, obs], actions [M, act] in [-1, 1])."""
+def demo_nll(
+    params: Params,
+    networks: Networks,
+    stats: RunningStats,
+    obs: jax.Array,
+    actions: jax.Array,
+    valid: Optional[jax.Array] = None,
+) -> jax.Array:
+    """`losses.imitation_loss` of the policy on the demo pairs (obs [M, obs], actions [M, act] in
+    [-1, 1]); with `valid` [M], over the valid pairs of a padded set only."""
     loc, scale = networks.dist(params, stats, obs)
-    return losses.imitation_loss(dist.log_prob(actions, loc, scale))
+    return losses.imitation_loss(dist.log_prob(actions, loc, scale), valid)
 
 
 def update(
@@ -26,11 +37,13 @@ def update(
     stats: RunningStats,
     obs: jax.Array,
     actions: jax.Array,
+    valid: jax.Array,
     key: jax.Array,
     num_steps: int,
     batch_size: int,
 ) -> tuple[Params, optax.OptState, jax.Array]:
-    """`num_steps` Adam steps (a `lax.scan`), each on `batch_size` demo pairs drawn with replacement.
+    """`num_steps` Adam steps (a `lax.scan`), each on `batch_size` demo pairs drawn with replacement
+    among the valid ones (`valid`: the mask of a padded set, `demos.DemoInstances`).
 
     `optimizer` and `opt_state` cover the policy params only; the critic is left as it is.
     Returns (params, opt_state, mean NLL over the steps' minibatches; NaN when num_steps is 0).
@@ -41,7 +54,7 @@ def update(
 
     def step(carry, step_key):
         policy, opt_state = carry
-        idx = jax.random.randint(step_key, (batch_size,), 0, obs.shape[0])
+        idx = demos_lib.sample(step_key, (batch_size,), valid)
         value, grads = jax.value_and_grad(loss)(policy, idx)
         updates, opt_state = optimizer.update(grads, opt_state, policy)
         return (optax.apply_updates(policy, updates), opt_state), value

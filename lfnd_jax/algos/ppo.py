@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from lfnd_jax import demos as demos_lib
 from lfnd_jax import distributions as dist
 from lfnd_jax import losses
 from lfnd_jax.networks import Networks, Params
@@ -28,11 +29,13 @@ class Batch:
 
 @struct.dataclass
 class DemoBatch:
-    """All demo instances [M, ...] with this iteration's weights."""
+    """A padded demo set's instances [N*T, ...] (`demos.DemoInstances`) with this iteration's
+    weights (0 in the padding) and the mask of the valid ones."""
 
     obs: jax.Array
     actions: jax.Array
     weights: jax.Array
+    valid: jax.Array
 
 
 @struct.dataclass
@@ -71,7 +74,7 @@ def loss_fn(
         demo_loss = jnp.zeros(())
     else:
         dloc, dscale = networks.dist(params, stats, demo_mb.obs)
-        demo_loss = losses.bc_loss(dist.log_prob(demo_mb.actions, dloc, dscale), demo_mb.weights)
+        demo_loss = losses.bc_loss(dist.log_prob(demo_mb.actions, dloc, dscale), demo_mb.weights, demo_mb.valid)
     total = losses.joint_loss(demo_loss, env_loss, hp.lam) + hp.value_cost * v_loss
     metrics = dict(
         loss_total=total,
@@ -104,7 +107,8 @@ def update(
     demos: Optional[DemoBatch],
     key: jax.Array,
 ):
-    """`num_epochs` passes of shuffled minibatches; each minibatch also draws demo instances.
+    """`num_epochs` passes of shuffled minibatches; each minibatch also draws `demo_batch_size`
+    of the valid demo instances (uniformly, with replacement).
 
     Returns (params, opt_state, metrics averaged over all minibatch steps).
     """
@@ -121,8 +125,8 @@ def update(
     def epoch(carry, epoch_key):
         perm_key, demo_key = jax.random.split(epoch_key)
         minibatches = shuffled_minibatches(perm_key, batch, hp.num_minibatches)
-        num_demos = 1 if demos is None else demos.obs.shape[0]
-        demo_idx = jax.random.randint(demo_key, (hp.num_minibatches, hp.demo_batch_size), 0, num_demos)
+        shape = (hp.num_minibatches, hp.demo_batch_size)
+        demo_idx = jnp.zeros(shape, jnp.int32) if demos is None else demos_lib.sample(demo_key, shape, demos.valid)
         return jax.lax.scan(sgd_step, carry, (minibatches, demo_idx))
 
     (params, opt_state), metrics = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, hp.num_epochs))

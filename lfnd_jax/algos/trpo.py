@@ -7,7 +7,7 @@ The paper's Eq. 3 (Schulman et al. 2015):
 The method's objective is `l_e` for `rl` and `l_d + lam * l_e` (Eq. 1, `l_d` the weighted demo NLL
 of Eq. 2 over *all* demo instances) for `lfnd` / `lfnd_now`. The trust region covers every state the
 objective is evaluated at: with demos (and `kl_on_demos`, the default) the constrained quantity is
-the mean KL over the agent's states plus the mean KL over the demo states, so each is <= beta.
+the mean KL over the agent's states plus the mean KL over the (valid) demo states, so each is <= beta.
 The paper's Eq. 3 constrains the agent's states only (`kl_on_demos=False`); then `l_d`'s gradient
 lies mostly where that Fisher is (near) zero, the natural step there is bounded by the damping
 alone, and the line search has to cut it by 2^5-2^8 (measured on inverted_pendulum).
@@ -155,7 +155,7 @@ def policy_objective(
         demo_loss = jnp.zeros(())
     else:
         dloc, dscale = networks.dist(p, stats, demos.obs)
-        demo_loss = losses.bc_loss(dist.log_prob(demos.actions, dloc, dscale), demos.weights)
+        demo_loss = losses.bc_loss(dist.log_prob(demos.actions, dloc, dscale), demos.weights, demos.valid)
     total = losses.joint_loss(demo_loss, env_loss, hp.lam)
     metrics = dict(
         loss_policy=surrogate,
@@ -167,11 +167,18 @@ def policy_objective(
 
 
 def mean_kl(
-    policy_params: dict, params: Params, networks: Networks, stats: RunningStats, obs: jax.Array, old: tuple[jax.Array, jax.Array]
+    policy_params: dict,
+    params: Params,
+    networks: Networks,
+    stats: RunningStats,
+    obs: jax.Array,
+    old: tuple[jax.Array, jax.Array],
+    valid: Optional[jax.Array] = None,
 ) -> jax.Array:
-    """Mean over `obs` of KL(pi_old || pi_theta); `old` is pi_old's (loc, scale) there."""
+    """Mean over `obs` (the `valid` ones, for a padded demo set) of KL(pi_old || pi_theta); `old`
+    is pi_old's (loc, scale) there."""
     loc, scale = networks.dist(params.replace(policy=policy_params), stats, obs)
-    return jnp.mean(dist.kl(old[0], old[1], loc, scale))
+    return losses.masked_mean(dist.kl(old[0], old[1], loc, scale), valid)
 
 
 def policy_step(
@@ -199,7 +206,7 @@ def policy_step(
     def kl_fn(theta):
         kl = mean_kl(unravel(theta), params, networks, stats, batch.obs, old)
         if demo_old is not None:
-            kl = kl + mean_kl(unravel(theta), params, networks, stats, demos.obs, demo_old)
+            kl = kl + mean_kl(unravel(theta), params, networks, stats, demos.obs, demo_old, demos.valid)
         return kl
 
     g, _ = jax.grad(objective, has_aux=True)(theta_old)
@@ -265,12 +272,12 @@ def update(
     """One TRPO policy step on the method's objective, then the critic's Adam epochs.
 
     Same call shape as `ppo.update`; `opt_state` is the critic optimizer's (value params only) and
-    `demos` holds all demo instances. Returns (params, opt_state, metrics): `kl` (the constrained
-    mean KL of the accepted step, 0 if none), `line_search_steps` (candidates tried),
-    `line_search_accepted`, `cg_residual`, `surrogate_improvement` (objective before minus
-    after), `objective`, and PPO's `loss_*` / `approx_kl` (no `clip_frac`) taken at the updated
-    policy; `loss_value` is the critic's mean over its steps and `loss_total` the policy
-    objective plus `loss_value`.
+    `demos` holds all the set's instances (padded: only the valid ones count). Returns (params,
+    opt_state, metrics): `kl` (the constrained mean KL of the accepted step, 0 if none),
+    `line_search_steps` (candidates tried), `line_search_accepted`, `cg_residual`,
+    `surrogate_improvement` (objective before minus after), `objective`, and PPO's `loss_*` /
+    `approx_kl` (no `clip_frac`) taken at the updated policy; `loss_value` is the critic's mean
+    over its steps and `loss_total` the policy objective plus `loss_value`.
     """
     policy, metrics = policy_step(params, networks, stats, hp, batch, demos)
     value, opt_state, v_loss = critic_update(params, opt_state, optimizer, networks, stats, hp, batch, key)

@@ -104,29 +104,61 @@ def returns_to_go(rewards: jax.Array, lengths: jax.Array, gamma: float) -> jax.A
 
 @struct.dataclass
 class DemoInstances:
-    """The valid (s_j, a*_j) instances of a set, flattened, with their Q and trajectory index."""
+    """A set's (s_j, a*_j) instances, flattened and padded to the static capacity N * T.
 
-    observations: jax.Array  # [M, obs]
-    actions: jax.Array  # [M, act]
-    q: jax.Array  # [M] discounted return-to-go, raw reward units
-    traj_index: np.ndarray = struct.field(pytree_node=False)  # [M] host constant
-    noisy: Optional[np.ndarray] = struct.field(pytree_node=False, default=None)  # [N]
+    The valid instances come first, in trajectory order, then zero padding (q = 0, valid =
+    False), so every set of the same N and T has the same shapes: one compiled program trains on
+    any of them, passed as a runtime argument, and `vmap` runs several at once. Consumers reduce
+    over `valid` only; a minibatch drawn by `sample` holds valid instances only.
+    """
+
+    observations: jax.Array  # [N*T, obs]
+    actions: jax.Array  # [N*T, act]
+    q: jax.Array  # [N*T] discounted return-to-go, raw reward units
+    valid: jax.Array  # [N*T] bool: True for the first num_valid slots
+    traj_index: jax.Array  # [N*T] int32: each instance's trajectory (0 in the padding)
+    noisy: jax.Array  # [N] bool: the set's ground-truth flags; all False for a set without them
     num_trajectories: int = struct.field(pytree_node=False, default=0)
+
+    @property
+    def num_valid(self) -> jax.Array:
+        """How many instances are real (int32; traced under jit)."""
+        return jnp.sum(self.valid)
 
 
 def instances(demos: Demonstrations, gamma: float) -> DemoInstances:
-    """Flatten a set into its valid instances and precompute Q once for discount `gamma`."""
+    """Flatten a set into its valid instances, padded to N * T, with Q precomputed for discount `gamma`."""
+    n, t = demos.rewards.shape
     q = np.asarray(returns_to_go(demos.rewards, demos.lengths, gamma))
-    valid = np.arange(demos.rewards.shape[1])[None, :] < demos.lengths[:, None]
-    traj_index = np.broadcast_to(np.arange(demos.num_trajectories)[:, None], valid.shape)[valid]
+    valid = np.arange(t)[None, :] < demos.lengths[:, None]
+    m = int(valid.sum())
+    pad = lambda x: np.concatenate([x[valid], np.zeros((n * t - m,) + x.shape[2:], x.dtype)])
+    traj_index = np.broadcast_to(np.arange(n, dtype=np.int32)[:, None], valid.shape)
     return DemoInstances(
-        observations=jnp.asarray(demos.observations[valid]),
-        actions=jnp.asarray(demos.actions[valid]),
-        q=jnp.asarray(q[valid]),
-        traj_index=traj_index.astype(np.int32),
-        noisy=demos.noisy,
-        num_trajectories=demos.num_trajectories,
+        observations=jnp.asarray(pad(demos.observations)),
+        actions=jnp.asarray(pad(demos.actions)),
+        q=jnp.asarray(pad(q)),
+        valid=jnp.asarray(np.arange(n * t) < m),
+        traj_index=jnp.asarray(pad(traj_index)),
+        noisy=jnp.asarray(np.zeros(n, bool) if demos.noisy is None else demos.noisy),
+        num_trajectories=n,
     )
+
+
+def stack(sets: Sequence[DemoInstances]) -> DemoInstances:
+    """Several sets' instances as one pytree with a leading set axis, for `jax.vmap` over sets in
+    one program; they must have the same N and T (e.g. one env's sets of one trajectory count)."""
+    shapes = [(s.num_trajectories, s.q.shape[0]) for s in sets]
+    if len(set(shapes)) > 1:
+        raise DemoError(f"demo sets of different shapes cannot share one program: (N, N*T) = {', '.join(map(str, shapes))}")
+    return jax.tree.map(lambda *x: jnp.stack(x), *sets)
+
+
+def sample(key: jax.Array, shape: tuple, valid: jax.Array) -> jax.Array:
+    """Indices drawn uniformly, with replacement, among the valid instances (the first
+    `valid.sum()` slots of a `DemoInstances`). The bound may be traced: `randint` draws the same
+    indices for it as for the same static bound."""
+    return jax.random.randint(key, shape, 0, jnp.sum(valid))
 
 
 def collect(
