@@ -8,8 +8,9 @@ instances from bad ones?
 2. The AUROC of each trajectory's mean weight against the set's `noisy` flags (clean = positive),
    per seed.
 3. The instances, sorted by mean weight, are cut into `groups` equal groups; IL (`method=il`,
-   same trainer settings) trains on each group alone, `seeds` seeds each; its mean / max / final
-   eval return per group is the study's figure.
+   same trainer settings) trains on each group alone, `seeds` seeds each, all groups and seeds in
+   one program (the groups are packed to one shape); its mean / max / final eval return per
+   group is the study's figure.
 Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`. Seeds are 0..n-1.
 """
 
@@ -25,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.sweep import git_revision, parse_options, resolved, run_cli, train_seeds
+from experiments.sweep import git_revision, parse_options, resolved, run_cli, train_sets, train_seeds
 from lfnd_jax import config as config_lib
 from lfnd_jax import weighting
 from lfnd_jax.demos import DemoError, Demonstrations, instances, load_demos
@@ -43,15 +44,20 @@ class NoiseIdConfig:
 
 def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int, max_length: int) -> list[Demonstrations]:
     """The instances sorted by mean weight (lowest first), cut into `groups` equal sets; each set
-    is packed into pseudo-trajectories of at most `max_length` instances (IL uses (s, a) only)."""
+    is packed into the same number of pseudo-trajectories of at most `max_length` instances,
+    padded to one length, so that all sets share one shape (IL uses (s, a) only)."""
     valid = np.arange(demos.rewards.shape[1])[None, :] < demos.lengths[:, None]
     obs, actions, rewards = demos.observations[valid], demos.actions[valid], demos.rewards[valid]
     noisy = np.repeat(demos.noisy, demos.lengths) if demos.noisy is not None else np.zeros(len(obs), bool)
+    splits = np.array_split(np.argsort(mean_weights, kind="stable"), groups)
+    num_pieces = -(-max(len(idx) for idx in splits) // max_length)
+    length = max(-(-len(idx) // num_pieces) for idx in splits)
     out = []
-    for idx in np.array_split(np.argsort(mean_weights, kind="stable"), groups):
-        pieces = np.array_split(idx, -(-len(idx) // max_length))
+    for idx in splits:
+        pieces = np.array_split(idx, num_pieces)
+        pad = lambda x: np.stack([np.concatenate([x[p], np.zeros((length - len(p),) + x.shape[1:], x.dtype)]) for p in pieces])
         group = Demonstrations.from_arrays(
-            [obs[p] for p in pieces], [actions[p] for p in pieces], [rewards[p] for p in pieces],
+            pad(obs), pad(actions), pad(rewards), lengths=[len(p) for p in pieces],
             meta=dict(mean_weight=float(mean_weights[idx].mean()), noisy_fraction=float(noisy[idx].mean()), size=len(idx)),
         )
         out.append(group)
@@ -81,9 +87,10 @@ def noise_identification(cfg: NoiseIdConfig, trainer_overrides: list[str], log=p
     log(f"LfND ({lfnd_cfg.method.weighting}): AUROC of per-trajectory mean weights per seed: " + ", ".join(f"{a:.2f}" for a in auroc))
 
     rows = []
-    for g, group in enumerate(instance_groups(demos, per_seed.mean(axis=0), cfg.groups, sched.episode_length)):
-        _, metrics = train_seeds(il_cfg, env, group, cfg.seeds)
-        curves = np.asarray(metrics["eval"]["eval_return"])  # [S, E]
+    groups = instance_groups(demos, per_seed.mean(axis=0), cfg.groups, sched.episode_length)
+    _, il_metrics = train_sets(il_cfg, env, groups, cfg.seeds)
+    for g, group in enumerate(groups):
+        curves = np.asarray(il_metrics["eval"]["eval_return"][g])  # [S, E]
         rows.append(dict(group=g + 1, **group.meta, il_mean=curves.mean(axis=1).tolist(), il_max=curves.max(axis=1).tolist(), il_final=curves[:, -1].tolist()))
         log(f"group {g + 1}/{cfg.groups}: mean weight {group.meta['mean_weight']:.3f}, noisy {group.meta['noisy_fraction']:.2f}, IL final {curves[:, -1].mean():.1f}")
     returns = demos.returns()

@@ -24,7 +24,7 @@ def init(size: int) -> RunningStats:
 
 def update(stats: RunningStats, x: jax.Array, mask: Optional[jax.Array] = None) -> RunningStats:
     """Fold a batch [..., obs] in (Chan et al.'s parallel variance update); with `mask` [...],
-    only the rows where it is True (a padded demo set's valid instances)."""
+    only the rows where it is True (a padded demo set's valid instances; at least one)."""
     x = x.reshape(-1, x.shape[-1])
     if mask is None:
         n = jnp.asarray(x.shape[0], jnp.float32)

@@ -1,4 +1,5 @@
-"""Shared, session-scoped fixtures: a fast CPU env and demo sets made by rolling out policies.
+"""Shared, session-scoped fixtures: a fast CPU env, demo sets made by rolling out policies, and a
+synthetic policy-update problem.
 
 JAX's persistent compilation cache is on (JAX_COMPILATION_CACHE_DIR, default ~/.cache/lfnd_jax)
 so that CLI subprocesses and reruns reuse compiled programs.
@@ -13,10 +14,15 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+import optax  # noqa: E402
 import pytest  # noqa: E402
 
 from lfnd_jax import Demonstrations, make_env  # noqa: E402
+from lfnd_jax import normalize as norm  # noqa: E402
+from lfnd_jax.algos import trpo  # noqa: E402
+from lfnd_jax.algos.ppo import Batch, DemoBatch  # noqa: E402
 from lfnd_jax.demos import collect  # noqa: E402
+from lfnd_jax.networks import make_networks  # noqa: E402
 
 # inverted_pendulum on the `generalized` backend compiles in seconds on a 2-core CPU.
 PENDULUM = ["env=inverted_pendulum", "env.backend=generalized", "size=tiny"]
@@ -90,3 +96,44 @@ def compiles_of_two_iterations(trainer, state) -> tuple[int, int]:
     state, first = count_compiles(lambda: iteration(state, trainer.demos)[0])
     _, second = count_compiles(lambda: iteration(state, trainer.demos))
     return first, first + second
+
+
+OBS, ACT = 3, 2  # the synthetic problem's sizes
+
+
+def trpo_hyper(**kw) -> trpo.TRPOHyper:
+    """TRPO hyperparameters for the synthetic problem: the defaults, then `kw`."""
+    base = dict(
+        max_kl=0.01,
+        cg_damping=0.1,
+        entropy_cost=0.01,
+        lam=1.0,
+        backtrack_coef=0.5,
+        normalize_advantage=True,
+        kl_on_demos=True,
+        cg_iters=10,
+        max_backtracks=10,
+        num_epochs=2,
+        num_minibatches=2,
+    )
+    return trpo.TRPOHyper(**{**base, **kw})
+
+
+@pytest.fixture(scope="session")
+def synthetic():
+    """A 3 -> 8 -> 8 policy, 64 on-policy samples with advantages that favour larger action 0,
+    and 32 demo instances with weights in [0, 2]."""
+    nets = make_networks(OBS, ACT, (8, 8), (8,))
+    params = nets.init(jax.random.PRNGKey(0))
+    k = jax.random.split(jax.random.PRNGKey(1), 6)
+    obs = jax.random.normal(k[0], (64, OBS))
+    stats = norm.update(norm.init(OBS), obs)
+    loc, scale = nets.dist(params, stats, obs)
+    u = loc + scale * jax.random.normal(k[1], loc.shape)
+    log_prob = jnp.sum(-0.5 * ((u - loc) / scale) ** 2 - jnp.log(scale) - 0.5 * jnp.log(2 * jnp.pi), -1)
+    batch = Batch(obs, u, log_prob, u[:, 0] + 0.5 * jax.random.normal(k[2], (64,)), jax.random.normal(k[3], (64,)))
+    demo_obs = jax.random.normal(k[4], (32, OBS))
+    demos = DemoBatch(demo_obs, jnp.tanh(demo_obs[:, :ACT]), jax.random.uniform(k[5], (32,), maxval=2.0), jnp.ones(32, bool))
+    optimizer = optax.adam(1e-3)
+    update = jax.jit(trpo.update, static_argnums=(2, 3))
+    return nets, params, stats, batch, demos, optimizer, update

@@ -8,6 +8,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from experiments.noise_identification import instance_groups
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
 from experiments.report import report
@@ -98,6 +99,19 @@ def test_noise_identification_at_toy_size(tmp_path):
     assert all(len(g["il_final"]) == 2 for g in groups)
     assert "| 1 |" in (out / "noise_identification.md").read_text()
     assert (out / "noise_identification.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_instance_groups_share_one_shape():
+    """The weight-sorted groups hold every instance once and are packed to one shape (one IL program)."""
+    demos = load_demos("inverted_pendulum")
+    weights = np.random.default_rng(0).normal(size=int(demos.lengths.sum()))
+    groups = instance_groups(demos, weights, 3, 1000)
+    assert len({g.observations.shape for g in groups}) == 1 and all((g.lengths >= 1).all() for g in groups)
+    assert [g.meta["size"] for g in groups] == [int(g.lengths.sum()) for g in groups]
+    valid = np.arange(1000)[None, :] < demos.lengths[:, None]
+    order = np.argsort(weights, kind="stable")
+    packed = np.concatenate([g.observations[np.arange(g.observations.shape[1])[None, :] < g.lengths[:, None]] for g in groups])
+    np.testing.assert_array_equal(packed, demos.observations[valid][order])
 
 
 def test_noise_ratio_study_at_toy_size(tmp_path, capsys):

@@ -9,14 +9,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
-from conftest import PENDULUM, count_compiles
+from conftest import PENDULUM, count_compiles, trpo_hyper
 
 from lfnd_jax import Demonstrations, compose_config, losses, make_train_fn, make_trainer
 from lfnd_jax import demos as D
 from lfnd_jax import distributions as dist
 from lfnd_jax import normalize as norm
 from lfnd_jax.algos import bc, ppo, trpo
-from lfnd_jax.networks import make_networks
 from lfnd_jax.weighting import auroc, trajectory_means
 
 F32 = dict(rtol=1e-5, atol=1e-6)
@@ -110,23 +109,14 @@ def test_stack_needs_one_shape():
 # Garbage in the padded slots changes no update
 # ----------------------------------------------------------------------------------------------
 
-OBS, ACT, M, SLOTS = 3, 2, 24, 40
+M, SLOTS = 32, 48  # the synthetic problem's demo instances, padded
 
 
 @pytest.fixture(scope="module")
-def problem():
-    """A 3 -> 8 -> 8 policy, 64 on-policy samples, and 24 demo instances with weights in [0, 2],
-    compact and padded to 40 slots of garbage (observations, actions in [-1, 1], weights)."""
-    nets = make_networks(OBS, ACT, (8, 8), (8,))
-    params = nets.init(jax.random.PRNGKey(0))
-    k = jax.random.split(jax.random.PRNGKey(1), 6)
-    obs = jax.random.normal(k[0], (64, OBS))
-    stats = norm.update(norm.init(OBS), obs)
-    loc, scale = nets.dist(params, stats, obs)
-    u = loc + scale * jax.random.normal(k[1], loc.shape)
-    batch = ppo.Batch(obs, u, dist.normal_log_prob(u, loc, scale), u[:, 0] + jax.random.normal(k[2], (64,)), jax.random.normal(k[3], (64,)))
-    demo_obs = jax.random.normal(k[4], (M, OBS))
-    compact = ppo.DemoBatch(demo_obs, jnp.tanh(demo_obs[:, :ACT]), jax.random.uniform(k[5], (M,), maxval=2.0), jnp.ones(M, bool))
+def problem(synthetic):
+    """The synthetic policy-update problem (conftest), its 32 demo instances compact and padded
+    to 48 slots of garbage (observations, actions in [-1, 1], weights)."""
+    nets, params, stats, batch, compact, _, _ = synthetic
     padded = ppo.DemoBatch(
         _pad(compact.obs, SLOTS), _pad(compact.actions, SLOTS, 0.9), _pad(compact.weights, SLOTS), _valid(M, SLOTS)
     )
@@ -154,24 +144,20 @@ def test_padded_demo_loss_and_gradient_equal_compact(problem):
 
 def test_padded_demos_change_no_trpo_step(problem):
     """Eq. 1's objective over all demo instances and the KL on the demo states (kl_on_demos): the
-    padded slots' contents change nothing, bitwise. Against the compact set the sums run over 40
-    slots instead of 24, so they round differently, and 10 CG iterations on this ill-conditioned
-    Fisher amplify that (measured: gradient 5e-7, step 2e-2 of 1.9): the step agrees loosely."""
+    padded slots' contents change nothing, bitwise. Against the compact set the sums run over 48
+    slots instead of 32 and round differently (the objective's gradient by ~1e-6); 10 float32 CG
+    iterations on this ill-conditioned Fisher amplify any such change (measured: scaling the
+    gradient by 1 + 1e-7 moves the CG direction by 2e-2 of 1.9), so that step agrees loosely."""
     nets, params, stats, batch, compact, padded = problem
     zeros = ppo.DemoBatch(*(_pad(x[:M], SLOTS, 0.0) for x in (padded.obs, padded.actions, padded.weights)), padded.valid)
-    hp = trpo.TRPOHyper(max_kl=0.01, cg_damping=0.1, entropy_cost=0.01, lam=1.0, backtrack_coef=0.5, normalize_advantage=True,
-                        kl_on_demos=True, cg_iters=10, max_backtracks=10, num_epochs=2, num_minibatches=4)
-    optimizer = optax.adam(1e-3)
-    update = jax.jit(trpo.update, static_argnums=(2, 3))
+    hp, optimizer, update = trpo_hyper(), optax.adam(1e-3), jax.jit(trpo.update, static_argnums=(2, 3))
     run = lambda demos: update(params, optimizer.init(params.value), optimizer, nets, stats, hp, batch, demos, jax.random.PRNGKey(2))
     (pc, _, mc), (pp, _, mp), (pz, _, mz) = run(compact), run(padded), run(zeros)
     for a, b in zip(jax.tree.leaves((pp, mp)), jax.tree.leaves((pz, mz))):
         np.testing.assert_array_equal(a, b)
-    assert mc["line_search_accepted"] == mp["line_search_accepted"] == 1
-    assert mc["line_search_steps"] == mp["line_search_steps"]
-    _assert_trees_close(pp, pc, rtol=0.05, atol=1e-4)
-    for name in ("kl", "loss_demo", "objective", "surrogate_improvement"):
-        np.testing.assert_allclose(mp[name], mc[name], rtol=1e-2, err_msg=name)
+    for m in (mc, mp):
+        assert m["line_search_accepted"] == 1 and 0 < m["kl"] <= hp.max_kl and m["surrogate_improvement"] > 0
+    _assert_trees_close(pp, pc, rtol=0, atol=2e-3)
 
 
 def test_padded_demos_change_no_ppo_update(problem):

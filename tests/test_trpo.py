@@ -14,38 +14,18 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 import pytest
-from conftest import PENDULUM, compiles_of_two_iterations
+from conftest import ACT, OBS, PENDULUM, compiles_of_two_iterations, trpo_hyper
 from jax.flatten_util import ravel_pytree
 
 from lfnd_jax import compose_config, make_train_fn, make_trainer
 from lfnd_jax import config as C
 from lfnd_jax import normalize as norm
 from lfnd_jax.algos import trpo
-from lfnd_jax.algos.ppo import Batch, DemoBatch
 from lfnd_jax.demos import collect
 from lfnd_jax.networks import make_networks
 
 KL_RTOL = 1e-3
-OBS, ACT = 3, 2
-
-
-def hyper(**kw) -> trpo.TRPOHyper:
-    base = dict(
-        max_kl=0.01,
-        cg_damping=0.1,
-        entropy_cost=0.01,
-        lam=1.0,
-        backtrack_coef=0.5,
-        normalize_advantage=True,
-        kl_on_demos=True,
-        cg_iters=10,
-        max_backtracks=10,
-        num_epochs=2,
-        num_minibatches=2,
-    )
-    return trpo.TRPOHyper(**{**base, **kw})
 
 
 # ----------------------------------------------------------------------------------------------
@@ -149,7 +129,7 @@ def test_fisher_vector_product_matches_explicit_fisher(tiny_policy):
 def _quadratic_line_search(step, **kw):
     theta_old = jnp.array([1.0, 1.0])
     return trpo.line_search(
-        lambda th: jnp.sum(th**2), lambda th: 0.5 * jnp.sum((th - theta_old) ** 2), theta_old, jnp.asarray(step), hyper(**kw)
+        lambda th: jnp.sum(th**2), lambda th: 0.5 * jnp.sum((th - theta_old) ** 2), theta_old, jnp.asarray(step), trpo_hyper(**kw)
     )
 
 
@@ -179,26 +159,6 @@ def _np_log_normal(u, loc, scale):
 
 def _np_kl(loc0, s0, loc1, s1):
     return np.mean(np.sum(np.log(s1 / s0) + (s0**2 + (loc0 - loc1) ** 2) / (2 * s1**2) - 0.5, -1))
-
-
-@pytest.fixture(scope="module")
-def synthetic():
-    """A 3 -> 8 -> 8 policy, 64 on-policy samples with advantages that favour larger action 0,
-    and 32 demo instances with weights in [0, 2]."""
-    nets = make_networks(OBS, ACT, (8, 8), (8,))
-    params = nets.init(jax.random.PRNGKey(0))
-    k = jax.random.split(jax.random.PRNGKey(1), 6)
-    obs = jax.random.normal(k[0], (64, OBS))
-    stats = norm.update(norm.init(OBS), obs)
-    loc, scale = nets.dist(params, stats, obs)
-    u = loc + scale * jax.random.normal(k[1], loc.shape)
-    log_prob = jnp.sum(-0.5 * ((u - loc) / scale) ** 2 - jnp.log(scale) - 0.5 * jnp.log(2 * jnp.pi), -1)
-    batch = Batch(obs, u, log_prob, u[:, 0] + 0.5 * jax.random.normal(k[2], (64,)), jax.random.normal(k[3], (64,)))
-    demo_obs = jax.random.normal(k[4], (32, OBS))
-    demos = DemoBatch(demo_obs, jnp.tanh(demo_obs[:, :ACT]), jax.random.uniform(k[5], (32,), maxval=2.0), jnp.ones(32, bool))
-    optimizer = optax.adam(1e-3)
-    update = jax.jit(trpo.update, static_argnums=(2, 3))
-    return nets, params, stats, batch, demos, optimizer, update
 
 
 def _np_objective(nets, params, stats, batch, demos, hp):
@@ -232,7 +192,7 @@ def _np_total_kl(nets, old, new, stats, batch, demos):
 def test_update_stays_in_trust_region_and_improves(synthetic, with_demos):
     nets, params, stats, batch, demos, optimizer, update = synthetic
     demos = demos if with_demos else None
-    hp = hyper()
+    hp = trpo_hyper()
     new, _, m = update(params, optimizer.init(params.value), optimizer, nets, stats, hp, batch, demos, jax.random.PRNGKey(2))
     kl = _np_total_kl(nets, params, new, stats, batch, demos)
     assert 0 < kl <= hp.max_kl * (1 + KL_RTOL), kl
@@ -253,7 +213,7 @@ def test_failed_line_search_keeps_policy_bitwise(synthetic, with_demos):
     """beta = 1e-30: the step changes the zero-initialised biases by ~1e-15 but no network output
     in float32, so no candidate is strictly better and every one is rejected."""
     nets, params, stats, batch, demos, optimizer, update = synthetic
-    hp, demos = hyper(max_kl=1e-30), demos if with_demos else None
+    hp, demos = trpo_hyper(max_kl=1e-30), demos if with_demos else None
     new, _, m = update(params, optimizer.init(params.value), optimizer, nets, stats, hp, batch, demos, jax.random.PRNGKey(2))
     assert m["line_search_accepted"] == 0 and m["line_search_steps"] == hp.max_backtracks
     assert m["kl"] == 0 and m["surrogate_improvement"] == 0
