@@ -12,7 +12,9 @@ has not done yet, times every seed, in one program (`jit(vmap(vmap(train)))` ove
 Options (key=value): `study` (table | weighting; which variants), `variants` (comma list to run
 a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n-1), `out`,
 `noise_ratio` (none: the env's shipped set; else a set regenerated from the shipped expert and
-immature policies with `demo_seed`, saved beside the results). Everything after `--` goes to
+immature policies with `demo_seed`, saved beside the results), `compile_workers` (how many
+variants' programs compile at once, default 6: all of them are compiled before the first
+runs). Everything after `--` goes to
 the trainer's config (`size=gpu`, `num_timesteps=5e6`, ...). `python -m experiments.report DIR`
 turns the files into the paper's tables and figures.
 """
@@ -22,6 +24,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, NamedTuple, Optional, Sequence
@@ -68,6 +71,7 @@ class SweepConfig:
     out: str = "experiments/results/sweeps"
     noise_ratio: Optional[float] = None
     demo_seed: int = 0
+    compile_workers: int = 6
 
 
 def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
@@ -132,18 +136,40 @@ def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.S
     return train_cfg, config_lib.schedule(train_cfg)
 
 
-def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
-    """Seeds 0..n-1 of one config on every demo set in one jitted program: the sets' instances
-    stacked (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))`.
-    (final states, metrics) on the host with leading axes [set, seed]; `sets=None` (method=rl)
-    trains the seeds once, as a single set without demos."""
+class Program(NamedTuple):
+    """One variant's whole training as a jitted function and its arguments (keys, stacked sets)."""
+
+    fn: Callable
+    args: tuple
+
+
+def program(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int) -> Program:
+    """Seeds 0..n-1 of one config on every demo set, as one program: the sets' instances stacked
+    (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))`, outputs
+    with leading axes [set, seed]; `sets=None` (method=rl) trains the seeds once, as one set
+    without demos."""
     trainer = make_trainer(train_cfg, env)
     keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
     over_seeds = jax.vmap(trainer.train, in_axes=(0, None))
     if sets is None:
-        return jax.device_get(jax.tree.map(lambda x: x[None], jax.jit(over_seeds)(keys, None)))
+        return Program(jax.jit(lambda k: jax.tree.map(lambda x: x[None], over_seeds(k, None))), (keys,))
     stacked = demos_lib.stack([trainer.instances(d) for d in sets])
-    return jax.device_get(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0)))(keys, stacked))
+    return Program(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0))), (keys, stacked))
+
+
+def compile_all(programs: Sequence[Program], workers: int) -> list[Callable]:
+    """AOT-compile the programs `workers` at a time: tracing holds the GIL but XLA compiles in
+    parallel, so a study's variants cost about their tracing plus the longest compile, not the
+    sum of their compiles (~1 min each for an MJX env on the GPU). Each result is called as
+    `compiled(*program.args)`."""
+    with ThreadPoolExecutor(max(1, workers)) as pool:
+        return list(pool.map(lambda p: p.fn.lower(*p.args).compile(), programs))
+
+
+def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
+    """`program` run: (final states, metrics) on the host, leading axes [set, seed]."""
+    fn, args = program(train_cfg, env, sets, seeds)
+    return jax.device_get(fn(*args))
 
 
 def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
@@ -161,15 +187,15 @@ def run_cli(body: Callable[[], None]) -> int:
     return 0
 
 
-def run_variant(train_cfg, sched, env, sets: Optional[Sequence[Demonstrations]], seeds: int) -> list[dict]:
-    """All seeds of one variant on every set in one program (`train_sets`); per set (one for
-    `sets=None`), curves as lists [seed][evaluation]. `seconds` is the whole program's."""
+def run_variant(compiled: Callable, prog: Program, sched, num_sets: int, seeds: int) -> list[dict]:
+    """Run one variant's compiled `program` (all seeds on every set); per set, curves as lists
+    [seed][evaluation]. `seconds` is the whole program's run, compile excluded."""
     t = time.time()
-    _, metrics = train_sets(train_cfg, env, sets, seeds)
+    _, metrics = jax.device_get(compiled(*prog.args))
     seconds = time.time() - t
     per_eval = lambda x: np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval)
     results = []
-    for i in range(1 if sets is None else len(sets)):
+    for i in range(num_sets):
         iteration, evaluation = (jax.tree.map(lambda x: x[i], metrics[k]) for k in ("iteration", "eval"))
         results.append(dict(
             env_steps=[(e + 1) * sched.iters_per_eval * sched.env_steps_per_iter for e in range(sched.num_evals)],
@@ -177,7 +203,7 @@ def run_variant(train_cfg, sched, env, sets: Optional[Sequence[Demonstrations]],
             eval_return_std=np.asarray(evaluation["eval_return_std"]).tolist(),
             **{k: np.nanmean(per_eval(iteration[k]), axis=2).tolist() for k in ITERATION_STATS if k in iteration},
             seconds=seconds,
-            sets_in_program=1 if sets is None else len(sets),
+            sets_in_program=num_sets,
             env_steps_per_iter=sched.env_steps_per_iter,
             num_iterations=sched.num_iterations,
         ))
@@ -208,20 +234,29 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trai
         group_dir = Path(cfg.out) / name
         group_dir.mkdir(parents=True, exist_ok=True)
         groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
+    plans = []
     for name, (train_cfg, sched) in configs.items():
         done = {g.name for g in groups if (g.dir / f"{name}.json").exists()}
         for g in groups:
             if g.name in done:
                 log(f"{g.name}/{name}: done before, skipped")
         todo = [g for g in groups if g.name not in done]
-        if not todo:
-            continue
-        uses_demos = train_cfg.method.name in config_lib.DEMO_METHODS
-        results = run_variant(train_cfg, sched, env, [g.demos for g in todo] if uses_demos else None, cfg.seeds)
+        if todo:
+            uses_demos = train_cfg.method.name in config_lib.DEMO_METHODS
+            prog = program(train_cfg, env, [g.demos for g in todo] if uses_demos else None, cfg.seeds)
+            plans.append((name, sched, todo, uses_demos, prog))
+    t = time.time()
+    compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
+    compile_seconds = time.time() - t
+    if plans:
+        log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
+    for (name, sched, todo, uses_demos, prog), fn in zip(plans, compiled):
+        results = run_variant(fn, prog, sched, len(todo) if uses_demos else 1, cfg.seeds)
         for g, result in zip(todo, results if uses_demos else results * len(todo)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(
                 result, variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
+                compile_seconds=compile_seconds, programs_compiled_together=len(plans),
                 overrides=base + variants[name], noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
                 git=git_revision(), demo_return_mean=float(returns.mean()),
                 demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
@@ -233,7 +268,7 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trai
             tmp.replace(path)
             final = np.asarray(result["eval_return"])[:, -1]
             log(
-                f"{g.name}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile included; "
+                f"{g.name}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile excluded; "
                 f"{result['sets_in_program']} set(s) in the program), final eval {final.mean():.1f} ± {final.std():.1f}"
             )
     return [g.dir for g in groups]
