@@ -257,6 +257,29 @@ def test_ppo_clip_loss_at_ratio_one_is_minus_mean_advantage():
     assert float(clip_frac) == 0.0 and float(approx_kl) == 0.0
 
 
+def test_ppo_joint_loss_one_policy_pass_is_the_sum_of_its_parts(synthetic):
+    """`ppo.loss_fn` runs the policy once over the agent's and the demo minibatch together; its
+    value and gradient must still be Eq. 1's sum: the loss without demos plus Eq. 2's weighted
+    NLL from a separate policy pass over the demo states."""
+    from lfnd_jax.algos import ppo
+
+    nets, params, stats, batch, demos, _, _ = synthetic
+    hp = ppo.PPOHyper(clip_eps=0.2, value_cost=0.5, entropy_cost=0.01, lam=0.7, normalize_advantage=True, num_epochs=1,
+                      num_minibatches=1, demo_batch_size=32)
+
+    def separate_demo_loss(p):
+        loc, scale = nets.dist(p, stats, demos.obs)
+        return losses.bc_loss(dist.log_prob(demos.actions, loc, scale), demos.weights, demos.valid)
+
+    (fused, metrics), g_fused = jax.value_and_grad(ppo.loss_fn, has_aux=True)(params, nets, stats, hp, batch, demos)
+    (without, _), g_without = jax.value_and_grad(ppo.loss_fn, has_aux=True)(params, nets, stats, hp, batch, None)
+    demo_loss, g_demo = jax.value_and_grad(separate_demo_loss)(params)
+    np.testing.assert_allclose(fused, without + demo_loss, **F32)
+    np.testing.assert_allclose(metrics["loss_demo"], demo_loss, **F32)
+    for a, b, c in zip(*(jax.tree.leaves(g) for g in (g_fused, g_without, g_demo))):
+        np.testing.assert_allclose(a, b + c, rtol=1e-5, atol=1e-6)
+
+
 # ----------------------------------------------------------------------------------------------
 # 6. distributions
 # ----------------------------------------------------------------------------------------------

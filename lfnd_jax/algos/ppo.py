@@ -63,7 +63,12 @@ def loss_fn(
     The critic is a separate network, so its loss is added unscaled: lambda trades the policy's
     two objectives off against each other (Eq. 1), not the critic's fit.
     """
-    loc, scale = networks.dist(params, stats, mb.obs)
+    # One policy pass over the agent's minibatch and the demo minibatch together: the same
+    # numbers as two passes, at half the kernel launches (what a small MLP's step costs on a GPU).
+    n = mb.obs.shape[0]
+    demo_obs = () if demo_mb is None else (demo_mb.obs,)
+    all_loc, all_scale = networks.dist(params, stats, jnp.concatenate([mb.obs, *demo_obs]))
+    loc, scale = all_loc[:n], all_scale[:n]
     log_prob = dist.normal_log_prob(mb.raw_action, loc, scale)
     adv = losses.normalize_advantages(mb.advantages) if hp.normalize_advantage else mb.advantages
     policy_loss, clip_frac, approx_kl = losses.ppo_clip_loss(log_prob, mb.log_prob, adv, hp.clip_eps)
@@ -73,8 +78,7 @@ def loss_fn(
     if demo_mb is None:
         demo_loss = jnp.zeros(())
     else:
-        dloc, dscale = networks.dist(params, stats, demo_mb.obs)
-        demo_loss = losses.bc_loss(dist.log_prob(demo_mb.actions, dloc, dscale), demo_mb.weights, demo_mb.valid)
+        demo_loss = losses.bc_loss(dist.log_prob(demo_mb.actions, all_loc[n:], all_scale[n:]), demo_mb.weights, demo_mb.valid)
     total = losses.joint_loss(demo_loss, env_loss, hp.lam) + hp.value_cost * v_loss
     metrics = dict(
         loss_total=total,
