@@ -334,22 +334,28 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         return method_iteration(state, demos)
 
     def evaluate_params(params: Params, stats: norm.RunningStats, key: jax.Array) -> Metrics:
-        """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs."""
+        """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs.
+
+        A `while_loop` that stops once every episode has ended: an evaluation is as many
+        sequential env steps as its longest episode, and early in training, when policies fall
+        within a few dozen steps, that is far fewer than the time limit (`eval_steps`).
+        """
         env_state = jax.vmap(test_env.reset)(jax.random.split(key, sched.num_eval_envs))
         step_fn = jax.vmap(test_env.step)
 
-        def step(carry, _):
-            env_state, ret, length, active = carry
+        def step(carry):
+            env_state, ret, length, active, t = carry
             loc, _ = networks.dist(params, stats, env_state.obs)
             env_state = step_fn(env_state, jnp.tanh(loc))
             ret = ret + jnp.where(active, env_state.reward, 0.0)
             length = length + active
             active = active & (env_state.done == 0)
-            return (env_state, ret, length, active), None
+            return env_state, ret, length, active, t + 1
 
+        running = lambda carry: (carry[4] < eval_steps) & carry[3].any()
         zeros = jnp.zeros(sched.num_eval_envs)
-        carry = (env_state, zeros, zeros, jnp.ones(sched.num_eval_envs, bool))
-        (_, ret, length, _), _ = jax.lax.scan(step, carry, None, length=eval_steps)
+        carry = (env_state, zeros, zeros, jnp.ones(sched.num_eval_envs, bool), jnp.zeros((), jnp.int32))
+        _, ret, length, _, _ = jax.lax.while_loop(running, step, carry)
         return dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
 
     def evaluate(state: TrainState) -> tuple[TrainState, Metrics]:

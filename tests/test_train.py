@@ -81,3 +81,31 @@ def test_one_training_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     assert first == 1, "the first iteration must compile exactly one program"
     assert total == 1, "the second iteration must not compile anything"
 
+
+
+def test_evaluation_stops_when_every_episode_has_ended(pendulum_env):
+    """`evaluate_params` ends its loop once all eval episodes are over; its figures equal those
+    of stepping to the time limit with finished episodes masked out (written here as a scan)."""
+    from lfnd_jax.envs import eval_env
+
+    trainer = make_trainer(compose_config(PENDULUM + ["method=rl"]), pendulum_env)
+    params, stats = trainer.networks.init(jax.random.PRNGKey(5)), trainer.init(jax.random.key(0)).normalizer
+    key, n = jax.random.PRNGKey(7), trainer.schedule.num_eval_envs
+    env = eval_env(pendulum_env, trainer.schedule.episode_length)
+
+    def to_the_limit():
+        def step(carry, _):
+            state, ret, length, active = carry
+            state = jax.vmap(env.step)(state, jnp.tanh(trainer.networks.dist(params, stats, state.obs)[0]))
+            return (state, ret + active * state.reward, length + active, active & (state.done == 0)), None
+
+        start = (jax.vmap(env.reset)(jax.random.split(key, n)), jnp.zeros(n), jnp.zeros(n), jnp.ones(n, bool))
+        (_, ret, length, _), _ = jax.lax.scan(step, start, None, length=trainer.schedule.episode_length)
+        return ret, length
+
+    ret, length = jax.jit(to_the_limit)()
+    got = jax.jit(trainer.evaluate_params)(params, stats, key)
+    assert float(length.max()) < trainer.schedule.episode_length  # an untrained policy drops the pole early
+    np.testing.assert_allclose(got["eval_return"], ret.mean(), rtol=1e-6)
+    np.testing.assert_allclose(got["eval_return_std"], ret.std(), rtol=1e-6)
+    np.testing.assert_allclose(got["eval_length"], length.mean(), rtol=1e-6)
