@@ -77,6 +77,15 @@ def test_every_env_ships_a_set_and_its_policies(env_name):
     assert demos.meta["expert"]["eval_return"] == policies["expert"].meta["eval_return"]
 
 
+def test_an_env_without_a_shipped_set_is_one_clear_error(monkeypatch, tmp_path):
+    """What an install missing an env's set (humanoidstandup's, today) says, whichever env."""
+    import lfnd_jax.demos as demos_lib
+
+    monkeypatch.setattr(demos_lib, "DATA_DIR", tmp_path)
+    with pytest.raises(DemoError, match=r"^no shipped demonstration set for env 'walker2d' yet \(looked for .*walker2d.npz\); pass demos=PATH"):
+        load_demos("walker2d")
+
+
 def test_pick_immature_is_closest_to_a_third():
     assert pick_immature([10.0, 100.0, 35.0, 60.0, 30.0], expert_index=1) == 2  # |35 - 100/3| < |30 - 100/3|
     assert pick_immature([5.0], expert_index=0) == 0
