@@ -59,7 +59,7 @@ def test_shipped_inverted_pendulum_set_loads_and_matches_its_card():
     [
         name
         if name != "humanoidstandup"
-        else pytest.param(name, marks=pytest.mark.xfail(raises=DemoError, strict=True, reason="no humanoidstandup set ships yet: its expert training was cut off by the GPU command time limit (lfnd_jax/data/DEMOS.md); load_demos says so"))
+        else pytest.param(name, marks=pytest.mark.xfail(raises=DemoError, strict=True, reason="no humanoidstandup set ships yet: no GPU run of its expert training has finished (both tries are in lfnd_jax/data/DEMOS.md); load_demos says so in one line"))
         for name in ENV_NAMES
     ],
 )
