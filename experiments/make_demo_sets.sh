@@ -7,17 +7,17 @@
 # Writes OUT_DIR/ENV/{expert,immature}.msgpack, run/ (summary.json, learning_curve.png),
 # demos.npz and log.txt. Exit status: the number of envs that failed.
 set -u
+. "$(dirname "$0")/launch.sh"
 out=$1; shift
-envs=()
-while [ $# -gt 0 ] && [ "$1" != "--" ]; do envs+=("$1"); shift; done
-[ "${1:-}" = "--" ] && shift
-share=$(python3 -c "print(round(${LFND_GPU_SHARE:-0.9} / ${#envs[@]}, 3))")
+split_args "$@"
+envs=("${ITEMS[@]}")
+share=$(memory_share ${#envs[@]})
 for env in "${envs[@]}"; do
   (
     d=$out/$env
     mkdir -p "$d"
     overrides=()
-    for o in "$@"; do
+    for o in "${REST[@]}"; do
       case "$o" in
         "$env":*) overrides+=("${o#"$env":}") ;;
         *:*) ;;
@@ -33,6 +33,5 @@ for env in "${envs[@]}"; do
     exit $status
   ) &
 done
-failed=0
-for job in $(jobs -p); do wait "$job" || failed=$((failed + 1)); done
-exit $failed
+wait_all
+exit $FAILED

@@ -7,11 +7,11 @@
 # Writes OUT_DIR/NAME/ (the run directory, log.txt) and OUT_DIR/results.{json,md}
 # (experiments/summarize.py). Exit status: the number of runs that failed.
 set -u
+. "$(dirname "$0")/launch.sh"
 out=$1; shift
-runs=()
-while [ $# -gt 0 ] && [ "$1" != "--" ]; do runs+=("$1"); shift; done
-[ "${1:-}" = "--" ] && shift
-share=$(python3 -c "print(round(${LFND_GPU_SHARE:-0.9} / ${#runs[@]}, 3))")
+split_args "$@"
+runs=("${ITEMS[@]}")
+share=$(memory_share ${#runs[@]})
 mkdir -p "$out"
 for spec in "${runs[@]}"; do
   name=${spec%%:*}
@@ -19,13 +19,12 @@ for spec in "${runs[@]}"; do
   (
     mkdir -p "$out/$name"
     export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
-    python3 -m lfnd_jax.train "$@" "${own[@]}" run_dir="$out/$name" >"$out/$name/log.txt" 2>&1
+    python3 -m lfnd_jax.train "${REST[@]}" "${own[@]}" run_dir="$out/$name" >"$out/$name/log.txt" 2>&1
     status=$?
     echo "$name: exit $status"
     exit $status
   ) &
 done
-failed=0
-for job in $(jobs -p); do wait "$job" || failed=$((failed + 1)); done
-python3 -m experiments.summarize "$out" || failed=$((failed + 1))
-exit $failed
+wait_all
+python3 -m experiments.summarize "$out" || FAILED=$((FAILED + 1))
+exit $FAILED
