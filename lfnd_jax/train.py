@@ -40,16 +40,22 @@ def _fmt_duration(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
+def train_return_text(m_iter: dict) -> str:
+    """The mean return of the training episodes that ended in these iterations, or a note that
+    none did (long episodes that never terminate, e.g. humanoidstandup, often end in no chunk)."""
+    returns = m_iter["train_episode_return"]
+    finished = returns[np.isfinite(returns)]
+    return f"train return {finished.mean():.1f}" if finished.size else "no training episode ended"
+
+
 def progress_line(trainer: Trainer, eval_index: int, env_steps: int, sps: float, eta: float, m_iter: dict, m_eval: dict) -> str:
     """One line per evaluation: steps, SPS, eval return, training return, demo weights, ETA."""
-    finished = m_iter["train_episode_return"][np.isfinite(m_iter["train_episode_return"])]
-    train_return = finished.mean() if finished.size else float("nan")
     parts = [
         f"[eval {eval_index + 1}/{trainer.schedule.num_evals}]",
         f"steps {env_steps:,}",
         f"{sps:,.0f} SPS",
         f"eval return {m_eval['eval_return']:.1f} ± {m_eval['eval_return_std']:.1f}",
-        f"train return {train_return:.1f}",
+        train_return_text(m_iter),
     ]
     if "demo_weight_mean" in m_iter:
         parts.append(

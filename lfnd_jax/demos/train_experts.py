@@ -34,7 +34,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.envs import make_env
 from lfnd_jax.policy_io import save_policy
-from lfnd_jax.train import plot_curve, policy_meta
+from lfnd_jax.train import plot_curve, policy_meta, train_return_text
 from lfnd_jax.trainer import make_trainer
 
 
@@ -87,7 +87,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         )
         log(
             f"[snapshot {c + 1}/{sched.num_evals}] steps {chunks[-1]['env_steps']:,} | {chunks[-1]['sps']:,.0f} SPS | "
-            f"train return {chunks[-1]['train_return'] if finished.size else float('nan'):.1f}"
+            + train_return_text(m_iter)
         )
 
     t = time.time()
