@@ -358,10 +358,14 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         _, ret, length, _, _ = jax.lax.while_loop(running, step, carry)
         return dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
 
+    def eval_key(state: TrainState) -> tuple[TrainState, jax.Array]:
+        key, k_eval = jax.random.split(state.key)
+        return state.replace(key=key), k_eval
+
     def evaluate(state: TrainState) -> tuple[TrainState, Metrics]:
         """`evaluate_params` on the state's policy, with a key drawn from the state."""
-        key, k_eval = jax.random.split(state.key)
-        return state.replace(key=key), evaluate_params(state.params, state.normalizer, k_eval)
+        state, k_eval = eval_key(state)
+        return state, evaluate_params(state.params, state.normalizer, k_eval)
 
     def iterations(state: TrainState, demos: Demos = None) -> tuple[TrainState, Metrics]:
         return jax.lax.scan(lambda s, _: iteration(s, demos), state, None, length=sched.iters_per_eval)
@@ -372,9 +376,22 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         return state, (metrics, eval_metrics)
 
     def train(key: jax.Array, demos: Demos = None) -> tuple[TrainState, Metrics]:
-        """A whole run on `demos`; metrics as `make_train_fn`'s."""
+        """A whole run on `demos`; metrics as `make_train_fn`'s, the same as a loop of `chunk`.
+
+        The policy after every `iters_per_eval` iterations is kept, and all of them are evaluated
+        after training, `vmap`-ed in one rollout: an evaluation is up to `episode_length`
+        sequential env steps (often more than the training between two of them), and on a GPU
+        the simulator's step takes about as long for a few envs as for thousands.
+        """
         state = init(key, demos)
-        state, (per_iter, per_eval) = jax.lax.scan(lambda s, _: chunk(s, demos), state, None, length=sched.num_evals)
+
+        def train_chunk(state: TrainState, _) -> tuple[TrainState, tuple[Metrics, tuple]]:
+            state, metrics = iterations(state, demos)
+            state, k_eval = eval_key(state)
+            return state, (metrics, (state.params, state.normalizer, k_eval))
+
+        state, (per_iter, snapshots) = jax.lax.scan(train_chunk, state, None, length=sched.num_evals)
+        per_eval = jax.vmap(evaluate_params)(*snapshots)
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 

@@ -109,3 +109,24 @@ def test_evaluation_stops_when_every_episode_has_ended(pendulum_env):
     np.testing.assert_allclose(got["eval_return"], ret.mean(), rtol=1e-6)
     np.testing.assert_allclose(got["eval_return_std"], ret.std(), rtol=1e-6)
     np.testing.assert_allclose(got["eval_length"], length.mean(), rtol=1e-6)
+
+
+def test_train_evaluates_its_snapshots_as_a_loop_of_chunks_does(pendulum_env, noisy_demos):
+    """`train` keeps the policy after each chunk and evaluates them all at the end, vmapped in one
+    rollout; its figures and final state are those of `init` then `chunk` after `chunk`."""
+    cfg = compose_config(PENDULUM + ["method=lfnd", "num_timesteps=4e3", "size.num_evals=3"])
+    trainer = make_trainer(cfg, pendulum_env, noisy_demos)
+    demos, key = trainer.demos, jax.random.key(2)
+    final, metrics = jax.jit(trainer.train)(key, demos)
+    state = jax.jit(trainer.init)(key, demos)
+    chunk = jax.jit(trainer.chunk)
+    looped = []
+    for _ in range(trainer.schedule.num_evals):
+        state, (_, m_eval) = chunk(state, demos)
+        looped.append(jax.device_get(m_eval))
+    for name in ("eval_return", "eval_return_std", "eval_length"):
+        np.testing.assert_allclose(metrics["eval"][name], [m[name] for m in looped], rtol=1e-5, atol=1e-4)
+    assert np.ptp(metrics["eval"]["eval_return"]) > 0  # three different policies were evaluated
+    for a, b in zip(jax.tree.leaves(final.replace(key=None)), jax.tree.leaves(state.replace(key=None))):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(jax.random.key_data(final.key), jax.random.key_data(state.key))
