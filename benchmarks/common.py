@@ -294,6 +294,12 @@ def write_json(path: Path, obj: Any) -> None:
     tmp.replace(path)
 
 
+def save_progress(s: dict, name: str, result: dict, running: str) -> None:
+    """Write what is measured so far as out/<name>.json, marked `incomplete` with what was still
+    running, so a command cut off by its time limit keeps it; `main` overwrites it at the end."""
+    write_json(Path(s["out"]) / f"{name}.json", dict(result, incomplete=running))
+
+
 def fmt(x: Any, spec: str = ",.0f") -> str:
     """A number for a table; '—' for missing or non-finite."""
     if isinstance(x, (int, float)) and math.isfinite(x):

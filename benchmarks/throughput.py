@@ -187,6 +187,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             state, times = common.time_calls(e["stepper"].compiled, state, (jax.random.key(2),), s["warmup"], s["repeats"])
             del state
             res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times, env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times))
+            print(f"[throughput] {e['name']} raw env.step: {res['env_step']['sps']:,.0f} SPS", file=sys.stderr, flush=True)
             for case in e["cases"]:
                 if deadline.passed():
                     res["skipped"].append(f"{case['label']}: time budget spent")
@@ -194,8 +195,11 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 res["trainers"].append(measure_trainer(case, case["program"], s))
                 print(f"[throughput] {e['name']} {case['label']}: {res['trainers'][-1]['sps']:,.0f} SPS", file=sys.stderr, flush=True)
             if "brax" in e["labels"] and deadline.left() > s["brax_min_s"]:
+                ratios(res)
+                common.save_progress(s, "throughput", result, f"{e['name']}: brax's PPO was still running")
                 try:
                     res["brax_ppo"] = brax_case(s, e["cases"][0]["trainer"])
+                    print(f"[throughput] {e['name']} brax_ppo: {common.fmt(res['brax_ppo'].get('sps'))} SPS", file=sys.stderr, flush=True)
                 except Exception as err:  # recorded, then the benchmark fails
                     res["brax_ppo"] = dict(error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc())
                     errors.append(err)
