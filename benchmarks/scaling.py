@@ -116,7 +116,9 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 row["env_step_sps"] = n_steps / common.median(etimes)
                 row["fraction_of_env_step"] = row["sps"] / row["env_step_sps"]
             result["cases"].append(row)
-            print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS", file=sys.stderr, flush=True)
+            ceiling = f" (raw env.step {row['env_step_sps']:,.0f})" if "env_step_sps" in row else ""
+            print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS{ceiling}", file=sys.stderr, flush=True)
+            common.save_progress(s, "scaling", result, f"the cases after {c['label']}")
         base = next((r["sps"] for r in result["cases"] if r["method"] == "rl" and r["num_envs"] == s["num_envs"]), None)
         for r in result["cases"]:
             if r["method"] == "lfnd" and base:
