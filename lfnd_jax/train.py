@@ -40,12 +40,18 @@ def _fmt_duration(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
-def train_return_text(m_iter: dict) -> str:
-    """The mean return of the training episodes that ended in these iterations, or a note that
-    none did (long episodes that never terminate, e.g. humanoidstandup, often end in no chunk)."""
+def mean_train_return(m_iter: dict) -> Optional[float]:
+    """The mean return of the training episodes that ended in these iterations (None if none did:
+    long episodes that never terminate, e.g. humanoidstandup's, often end in no chunk)."""
     returns = m_iter["train_episode_return"]
     finished = returns[np.isfinite(returns)]
-    return f"train return {finished.mean():.1f}" if finished.size else "no training episode ended"
+    return float(finished.mean()) if finished.size else None
+
+
+def train_return_text(m_iter: dict) -> str:
+    """`mean_train_return` for a progress line."""
+    mean = mean_train_return(m_iter)
+    return f"train return {mean:.1f}" if mean is not None else "no training episode ended"
 
 
 def progress_line(trainer: Trainer, eval_index: int, env_steps: int, sps: float, eta: float, m_iter: dict, m_eval: dict) -> str:

@@ -34,7 +34,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.envs import make_env
 from lfnd_jax.policy_io import save_policy
-from lfnd_jax.train import plot_curve, policy_meta, train_return_text
+from lfnd_jax.train import mean_train_return, plot_curve, policy_meta, train_return_text
 from lfnd_jax.trainer import make_trainer
 
 
@@ -81,10 +81,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         dt = time.time() - t
         train_time += dt
         snapshots.append(jax.device_get((state.params, state.normalizer)))
-        finished = m_iter["train_episode_return"][np.isfinite(m_iter["train_episode_return"])]
-        chunks.append(
-            dict(env_steps=(c + 1) * steps_per_chunk, sps=steps_per_chunk / dt, train_return=float(finished.mean()) if finished.size else None)
-        )
+        chunks.append(dict(env_steps=(c + 1) * steps_per_chunk, sps=steps_per_chunk / dt, train_return=mean_train_return(m_iter)))
         log(
             f"[snapshot {c + 1}/{sched.num_evals}] steps {chunks[-1]['env_steps']:,} | {chunks[-1]['sps']:,.0f} SPS | "
             + train_return_text(m_iter)
