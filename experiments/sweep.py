@@ -14,7 +14,11 @@ a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n
 `noise_ratio` (none: the env's shipped set; else a set regenerated from the shipped expert and
 immature policies with `demo_seed`, saved beside the results), `compile_workers` (how many
 variants' programs compile at once, default 6: all of them are compiled before the first
-runs). Everything after `--` goes to
+runs), `merge_weightings` (1, the default: variants that differ only in their weighting —
+LfND's forms and deltas, LfND-noW — train in one program, their weightings `vmap`-ed as data
+like the sets: on a GPU an MJX step takes about as long for a few envs as for thousands, so
+they should cost little more than one variant (not yet timed on a GPU); 0: one program per
+variant). Everything after `--` goes to
 the trainer's config (`size=gpu`, `num_timesteps=5e6`, ...). `python -m experiments.report DIR`
 turns the files into the paper's tables and figures.
 """
@@ -25,7 +29,7 @@ import json
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Callable, NamedTuple, Optional, Sequence
 
@@ -39,6 +43,7 @@ from lfnd_jax.demos import POLICY_DIR, DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import make_trainer
+from lfnd_jax.weighting import WeightSpec, weight_spec
 
 # The paper's Table 1-2 columns and its weighting study (Section 4.4), as trainer overrides.
 STUDIES = {
@@ -72,6 +77,7 @@ class SweepConfig:
     noise_ratio: Optional[float] = None
     demo_seed: int = 0
     compile_workers: int = 6
+    merge_weightings: int = 1
 
 
 def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
@@ -143,18 +149,39 @@ class Program(NamedTuple):
     args: tuple
 
 
-def program(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int) -> Program:
+def program(
+    train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int, weights: Optional[Sequence[WeightSpec]] = None
+) -> Program:
     """Seeds 0..n-1 of one config on every demo set, as one program: the sets' instances stacked
     (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))`, outputs
     with leading axes [set, seed]; `sets=None` (method=rl) trains the seeds once, as one set
-    without demos."""
+    without demos. `weights` (lfnd, lfnd_now), one per set, is each set's weighting in place of
+    the config's, so runs that differ only in their weighting share the program."""
     trainer = make_trainer(train_cfg, env)
     keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
-    over_seeds = jax.vmap(trainer.train, in_axes=(0, None))
+    over_seeds = jax.vmap(trainer.train, in_axes=(0, None, None))
     if sets is None:
-        return Program(jax.jit(lambda k: jax.tree.map(lambda x: x[None], over_seeds(k, None))), (keys,))
+        return Program(jax.jit(lambda k: jax.tree.map(lambda x: x[None], over_seeds(k, None, None))), (keys,))
     stacked = demos_lib.stack([trainer.instances(d) for d in sets])
-    return Program(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0))), (keys, stacked))
+    specs = None if weights is None else jax.tree.map(lambda *x: jnp.stack(x), *weights)
+    return Program(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0, None if specs is None else 0))), (keys, stacked, specs))
+
+
+def weight_spec_of(train_cfg) -> Optional[WeightSpec]:
+    """The weighting a joint method's config trains with (None for the other methods)."""
+    m = train_cfg.method
+    if m.name not in config_lib.JOINT_METHODS:
+        return None
+    return weight_spec("uniform" if m.name == "lfnd_now" else m.weighting, m.delta)
+
+
+def program_key(train_cfg) -> str:
+    """Configs with equal keys train in one program: equal up to the weighting (form, delta,
+    lfnd vs lfnd_now), which is data (`weight_spec_of`)."""
+    if train_cfg.method.name not in config_lib.JOINT_METHODS:
+        return repr(train_cfg)
+    method = replace(train_cfg.method, name="joint", weighting="", delta=0.0)
+    return repr(replace(train_cfg, method=method))
 
 
 def compile_all(programs: Sequence[Program], workers: int) -> list[Callable]:
@@ -222,7 +249,9 @@ class Group(NamedTuple):
 def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trainer_overrides: list[str], log=print) -> list[Path]:
     """Every selected variant on the demo set of each noise ratio (None: the env's shipped set),
     one group directory per set; a variant trains the sets whose file is missing in one program
-    (without demos, `rl`, trains once and its result is written to each). Returns the directories."""
+    (without demos, `rl`, trains once and its result is written to each), shared with the
+    variants that differ from it only in their weighting (`merge_weightings`). Returns the
+    directories."""
     variants = selected(cfg)
     base = [f"env={cfg.env}", f"algo={cfg.algo}", *trainer_overrides]
     configs = {name: resolved(base + own) for name, own in variants.items()}  # all checked before compiling
@@ -234,29 +263,36 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trai
         group_dir = Path(cfg.out) / name
         group_dir.mkdir(parents=True, exist_ok=True)
         groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
-    plans = []
+    buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
     for name, (train_cfg, sched) in configs.items():
-        done = {g.name for g in groups if (g.dir / f"{name}.json").exists()}
         for g in groups:
-            if g.name in done:
+            if (g.dir / f"{name}.json").exists():
                 log(f"{g.name}/{name}: done before, skipped")
-        todo = [g for g in groups if g.name not in done]
-        if todo:
-            uses_demos = train_cfg.method.name in config_lib.DEMO_METHODS
-            prog = program(train_cfg, env, [g.demos for g in todo] if uses_demos else None, cfg.seeds)
-            plans.append((name, sched, todo, uses_demos, prog))
+            else:
+                key = program_key(train_cfg) if cfg.merge_weightings else name
+                buckets.setdefault(key, []).append((name, g))
+    plans = []
+    for runs in buckets.values():
+        train_cfg, sched = configs[runs[0][0]]
+        if train_cfg.method.name not in config_lib.DEMO_METHODS:
+            plans.append((runs, sched, False, program(train_cfg, env, None, cfg.seeds)))
+            continue
+        weights = [weight_spec_of(configs[name][0]) for name, _ in runs]
+        weights = None if weights[0] is None else weights
+        plans.append((runs, sched, True, program(train_cfg, env, [g.demos for _, g in runs], cfg.seeds, weights)))
     t = time.time()
     compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
     compile_seconds = time.time() - t
     if plans:
         log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
-    for (name, sched, todo, uses_demos, prog), fn in zip(plans, compiled):
-        results = run_variant(fn, prog, sched, len(todo) if uses_demos else 1, cfg.seeds)
-        for g, result in zip(todo, results if uses_demos else results * len(todo)):
+    for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
+        results = run_variant(fn, prog, sched, len(runs) if uses_demos else 1, cfg.seeds)
+        in_program = list(dict.fromkeys(name for name, _ in runs))
+        for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(
                 result, variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
-                compile_seconds=compile_seconds, programs_compiled_together=len(plans),
+                compile_seconds=compile_seconds, programs_compiled_together=len(plans), variants_in_program=in_program,
                 overrides=base + variants[name], noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
                 git=git_revision(), demo_return_mean=float(returns.mean()),
                 demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
@@ -269,7 +305,8 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trai
             final = np.asarray(result["eval_return"])[:, -1]
             log(
                 f"{g.name}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile excluded; "
-                f"{result['sets_in_program']} set(s) in the program), final eval {final.mean():.1f} ± {final.std():.1f}"
+                f"{result['sets_in_program']} set(s) of {', '.join(in_program)} in the program), "
+                f"final eval {final.mean():.1f} ± {final.std():.1f}"
             )
     return [g.dir for g in groups]
 

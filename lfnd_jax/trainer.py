@@ -11,7 +11,9 @@ The demonstrations are a run-time argument: `init(key, demos)`, `iteration(state
 `iterations`, `chunk` and `train(key, demos)` take a set's `DemoInstances` (`Trainer.instances`
 builds them; None for `method=rl`), padded to N * T instances with a validity mask. One compiled
 program therefore serves every set of the same N (trajectories) and T (padded length), and
-`jax.vmap(..., in_axes=(None, 0))` over stacked instances trains several sets at once.
+`jax.vmap(..., in_axes=(None, 0))` over stacked instances trains several sets at once. The
+same holds for the weighting of `lfnd`/`lfnd_now`: `init` and `train` take an optional
+`weighting.WeightSpec` (form index and delta as arrays, kept in `TrainState.weighting`).
 `make_train_fn(cfg, env, demos)` keeps the one-set form: `train_fn(key)` on the set it was given.
 
 Methods (`method=`, DESIGN.md section 3) differ in small per-method pieces picked once, when the
@@ -60,6 +62,7 @@ class TrainState:
     disc_params: Any = ()  # method=pofd: the discriminator's params; () (an empty pytree) otherwise
     disc_opt_state: Any = ()  # method=pofd: the discriminator's Adam state; () otherwise
     demo_weight_sum: Any = ()  # lfnd, lfnd_now: each demo instance's weight summed over iterations [N*T] (0 in the padding)
+    weighting: Any = ()  # lfnd, lfnd_now: the `weighting.WeightSpec` in use (arrays, so weightings vmap); () otherwise
 
 
 Demos = Optional[demos_lib.DemoInstances]
@@ -78,13 +81,13 @@ class Trainer:
     networks: Networks
     demos: Demos  # the instances of the set given to `make_trainer` (None if none, or method=rl)
     instances: Callable[[Any], demos_lib.DemoInstances]  # a set, checked for this env, at this gamma
-    init: Callable[[jax.Array, Demos], TrainState]
+    init: Callable[..., TrainState]  # (key, demos, weighting=None)
     iteration: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]
     iterations: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]  # iters_per_eval of them
     evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
     evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # vmappable over snapshots
     chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Metrics]]]
-    train: Callable[[jax.Array, Demos], tuple[TrainState, Metrics]]
+    train: Callable[..., tuple[TrainState, Metrics]]  # (key, demos, weighting=None)
 
 
 def raw_key(key: jax.Array) -> jax.Array:
@@ -157,7 +160,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     e, a, m = cfg.env, cfg.algo, cfg.method
     instances = _instances_fn(cfg, env, sched.episode_length)
     bound = None if demos is None or m.name not in config_lib.DEMO_METHODS else instances(demos)
-    form = "uniform" if m.name == "lfnd_now" else m.weighting
+    default_weighting = weighting.weight_spec("uniform" if m.name == "lfnd_now" else m.weighting, m.delta)
 
     networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
     # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
@@ -211,8 +214,14 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
 
     method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd}.get(m.name, lambda state, demos: state)
 
-    def init(key: jax.Array, demos: Demos = None) -> TrainState:
+    def init(key: jax.Array, demos: Demos = None, weights: Optional[weighting.WeightSpec] = None) -> TrainState:
+        """The state before the first iteration; `weights` (lfnd, lfnd_now) replaces the
+        config's weighting, as data: a `vmap` over specs trains several weightings at once."""
         _require_demos(m.name, demos)
+        if weights is not None and m.name not in config_lib.JOINT_METHODS:
+            raise config_lib.ConfigError(
+                f"method={m.name} weighs no demo instances; a weighting applies to: {', '.join(config_lib.JOINT_METHODS)}"
+            )
         key = raw_key(key)
         key, k_params, k_env = jax.random.split(key, 3)
         params = networks.init(k_params)
@@ -226,15 +235,17 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             iteration=jnp.zeros((), jnp.int32),
         )
         if m.name in config_lib.JOINT_METHODS:
-            state = state.replace(demo_weight_sum=jnp.zeros(demos.q.shape))
+            state = state.replace(
+                demo_weight_sum=jnp.zeros(demos.q.shape), weighting=default_weighting if weights is None else weights
+            )
         return method_init(state, demos)
 
-    def demo_weights(params: Params, stats: norm.RunningStats, demos: demos_lib.DemoInstances):
+    def demo_weights(state: TrainState, stats: norm.RunningStats, demos: demos_lib.DemoInstances):
         """Eqs. 5-7 for every demo instance (0 in the padding), and their statistics over the
         valid ones; V is converted from the critic's scaled units. AUROC is NaN for a set
         without noisy flags (all False: no negatives)."""
-        v = networks.values(params, stats, demos.observations) / e.reward_scaling
-        w = jnp.where(demos.valid, weighting.demo_weights(demos.q, v, form, m.delta), 0.0)
+        v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
+        w = jnp.where(demos.valid, weighting.demo_weights(demos.q, v, state.weighting.form, state.weighting.delta), 0.0)
         per_traj = weighting.trajectory_means(w, demos.traj_index, demos.num_trajectories, demos.valid)
         mean = lambda x: losses.masked_mean(x, demos.valid)
         stats_out = dict(
@@ -245,7 +256,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         )
         return ppo.DemoBatch(demos.observations, demos.actions, w, demos.valid), stats_out
 
-    def no_demos(params: Params, stats: norm.RunningStats, demos: Demos) -> tuple[None, Metrics]:
+    def no_demos(state: TrainState, stats: norm.RunningStats, demos: Demos) -> tuple[None, Metrics]:
         return None, {}
 
     demo_batch_fn = demo_weights if m.name in config_lib.JOINT_METHODS else no_demos
@@ -287,7 +298,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         )
         flat = lambda x: x.reshape((-1,) + x.shape[2:])
         batch = ppo.Batch(flat(tr.obs), flat(tr.raw_action), flat(tr.log_prob), flat(advantages), flat(targets))
-        demo_batch, demo_metrics = demo_batch_fn(state.params, stats, demos)
+        demo_batch, demo_metrics = demo_batch_fn(state, stats, demos)
         metrics.update(demo_metrics)
         params, opt_state, loss_metrics = algo.update(
             state.params, state.opt_state, optimizer, networks, stats, hp, batch, demo_batch, k_update
@@ -375,15 +386,16 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         state, eval_metrics = evaluate(state)
         return state, (metrics, eval_metrics)
 
-    def train(key: jax.Array, demos: Demos = None) -> tuple[TrainState, Metrics]:
-        """A whole run on `demos`; metrics as `make_train_fn`'s, the same as a loop of `chunk`.
+    def train(key: jax.Array, demos: Demos = None, weights: Optional[weighting.WeightSpec] = None) -> tuple[TrainState, Metrics]:
+        """A whole run on `demos` (with `weights` as `init`'s); metrics as `make_train_fn`'s,
+        the same as a loop of `chunk`.
 
         The policy after every `iters_per_eval` iterations is kept, and all of them are evaluated
         after training, `vmap`-ed in one rollout: an evaluation is up to `episode_length`
         sequential env steps (often more than the training between two of them), and on a GPU
         the simulator's step takes about as long for a few envs as for thousands.
         """
-        state = init(key, demos)
+        state = init(key, demos, weights)
 
         def train_chunk(state: TrainState, _) -> tuple[TrainState, tuple[Metrics, tuple]]:
             state, metrics = iterations(state, demos)

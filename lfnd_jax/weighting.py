@@ -2,32 +2,49 @@
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Optional, Union
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from lfnd_jax.config import WEIGHTINGS, ConfigError
 
 
-def demo_weights(q: jax.Array, v: jax.Array, form: str, delta: float = 10.0) -> jax.Array:
+@struct.dataclass
+class WeightSpec:
+    """A weight form and its delta as arrays: data, not program, so runs that differ only in
+    their weighting (LfND's forms, LfND-noW) train in one `vmap`-ed program."""
+
+    form: jax.Array  # int32 index into config.WEIGHTINGS
+    delta: jax.Array  # float32, the linear form's delta
+
+
+def form_index(form: str) -> int:
+    """`form`'s index in `config.WEIGHTINGS` (`ConfigError` naming the option if unknown)."""
+    if form not in WEIGHTINGS:
+        raise ConfigError(f"unknown method.weighting '{form}'; valid: {', '.join(WEIGHTINGS)}")
+    return WEIGHTINGS.index(form)
+
+
+def weight_spec(form: str, delta: float) -> WeightSpec:
+    return WeightSpec(jnp.int32(form_index(form)), jnp.float32(delta))
+
+
+def demo_weights(q: jax.Array, v: jax.Array, form: Union[str, jax.Array], delta: Union[float, jax.Array] = 10.0) -> jax.Array:
     """w from the gain g = Q_sigma(s, a*) - V_pi(s), both in raw reward units; no gradient.
 
     - `one_zero` (Eq. 5): w = 1{g >= 0}
     - `linear`   (Eq. 6): w = max(g / delta, 0)
     - `log`      (Eq. 7): w = log(max(g, 1))
     - `uniform`  (LfND-noW): w = 1
+
+    `form` is a name or its index in `config.WEIGHTINGS` (a traced one too); `delta` may be traced.
     """
     g = jax.lax.stop_gradient(q - v)
-    if form == "one_zero":
-        return (g >= 0).astype(g.dtype)
-    if form == "linear":
-        return jnp.maximum(g / delta, 0.0)
-    if form == "log":
-        return jnp.log(jnp.maximum(g, 1.0))
-    if form == "uniform":
-        return jnp.ones_like(g)
-    raise ConfigError(f"unknown method.weighting '{form}'; valid: {', '.join(WEIGHTINGS)}")
+    index = form_index(form) if isinstance(form, str) else form
+    by_form = ((g >= 0).astype(g.dtype), jnp.maximum(g / delta, 0.0), jnp.log(jnp.maximum(g, 1.0)), jnp.ones_like(g))
+    return jnp.stack(by_form)[index]
 
 
 def trajectory_means(

@@ -21,6 +21,7 @@ from lfnd_jax import config as C
 from lfnd_jax import normalize as norm
 from lfnd_jax.algos import bc
 from lfnd_jax.demos import collect, instances
+from lfnd_jax.weighting import weight_spec
 
 FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 # 600 steps at 320 steps per iteration (size=tiny, unroll 5): 2 iterations, one evaluation.
@@ -133,6 +134,14 @@ def test_baselines_need_demos(pendulum_env, method):
     trainer = make_trainer(cfg, pendulum_env)  # a trainer for sets passed at run time
     with pytest.raises(C.ConfigError, match=f"method={method} needs demonstrations"):
         jax.eval_shape(trainer.init, jax.random.key(0), None)
+
+
+@pytest.mark.parametrize("method", ["rl", "il"])
+def test_a_weighting_is_refused_where_nothing_is_weighted(pendulum_env, clean_demos, method):
+    trainer = make_trainer(compose_config(PENDULUM + [f"method={method}"]), pendulum_env)
+    demos = None if method == "rl" else trainer.instances(clean_demos)
+    with pytest.raises(C.ConfigError, match=f"method={method} weighs no demo instances; a weighting applies to: lfnd, lfnd_now"):
+        jax.eval_shape(trainer.init, jax.random.key(0), demos, weight_spec("log", 10.0))
 
 
 def test_pofd_rejects_more_discriminator_steps_than_pairs(pendulum_env, clean_demos):

@@ -47,12 +47,14 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
 
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
-    """Two weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
-    0.2 from the shipped pendulum policies; a rerun skips what is done; the report has both
-    tables and the figure."""
-    args = ["study=weighting", "variants=rl,linear10", "env=inverted_pendulum", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2"]
+    """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
+    0.2 from the shipped pendulum policies: the two LfND weightings train in one program, and
+    each one's curves are a single-config `make_train_fn` run's; a rerun skips what is done; the
+    report has both tables and the figure."""
+    args = ["study=weighting", "variants=rl,linear10,log", "env=inverted_pendulum", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2"]
     trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     assert sweep_main(args + trainer) == 0
+    assert "compiled 2 program(s)" in capsys.readouterr().out
     group = tmp_path / "inverted_pendulum_ppo_nr0.2"
     demos = load_demos(group / "demos_nr0.2_seed0.npz")
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 2
@@ -60,10 +62,16 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert np.asarray(result["eval_return"]).shape == (2, 2) and len(result["env_steps"]) == 2
     assert np.asarray(result["demo_auroc"]).shape == (2, 2)
     assert result["overrides"][-3:] == ["method=lfnd", "method.weighting=linear", "method.delta=10"]
+    log = json.loads((group / "log.json").read_text())
+    assert (log["variants_in_program"], log["sets_in_program"]) == (["linear10", "log"], 2)
     assert "demo_auroc" not in json.loads((group / "rl.json").read_text())
+    cfg, _ = resolved(["env=inverted_pendulum", "algo=ppo", *trainer[1:], *STUDIES["weighting"]["log"]])
+    _, single = jax.device_get(jax.jit(make_train_fn(cfg, make_env("inverted_pendulum", "generalized"), demos))(jax.random.key(1)))
+    np.testing.assert_allclose(log["eval_return"][1], single["eval"]["eval_return"], rtol=1e-3, atol=1e-2)
+    np.testing.assert_allclose(log["demo_weight_mean"][1], single["iteration"]["demo_weight_mean"].reshape(2, -1).mean(axis=1), rtol=1e-3)
     capsys.readouterr()
     assert sweep_main(args + trainer) == 0
-    assert capsys.readouterr().out.count("done before, skipped") == 2
+    assert capsys.readouterr().out.count("done before, skipped") == 3
     text = report(tmp_path)
     assert "## Table 1" in text and "## Table 2" in text and "| inverted_pendulum_ppo_nr0.2 |" in text
     assert (tmp_path / "inverted_pendulum_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"

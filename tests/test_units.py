@@ -23,7 +23,7 @@ from lfnd_jax import normalize as norm
 from lfnd_jax.config import ConfigError
 from lfnd_jax.demos import DemoError
 from lfnd_jax.rollout import gae
-from lfnd_jax.weighting import auroc, demo_weights, trajectory_means
+from lfnd_jax.weighting import auroc, demo_weights, trajectory_means, weight_spec
 
 F32 = dict(rtol=1e-5, atol=1e-6)
 
@@ -88,6 +88,17 @@ def test_weights_carry_no_gradient(form):
     gq = jax.grad(lambda q: jnp.sum(demo_weights(q, v, form, 10.0)))(q)
     np.testing.assert_array_equal(gv, np.zeros(7))
     np.testing.assert_array_equal(gq, np.zeros(7))
+
+
+def test_weightings_as_data_match_their_names_under_vmap():
+    """A `WeightSpec` (form index and delta as arrays) gives each named form's weights, also
+    when several specs are `vmap`-ed in one program (how a sweep trains weightings together)."""
+    forms, deltas = ["one_zero", "linear", "linear", "log", "uniform"], [10.0, 10.0, 20.0, 10.0, 10.0]
+    specs = jax.tree.map(lambda *x: jnp.stack(x), *[weight_spec(f, d) for f, d in zip(forms, deltas)])
+    q = jnp.asarray(GAINS, jnp.float32)
+    batched = jax.jit(jax.vmap(lambda s: demo_weights(q, jnp.zeros_like(q), s.form, s.delta)))(specs)
+    for row, form, delta in zip(np.asarray(batched), forms, deltas):
+        np.testing.assert_allclose(row, _w(form, delta), **F32)
 
 
 def test_unknown_weighting_raises():
