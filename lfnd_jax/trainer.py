@@ -62,7 +62,7 @@ class TrainState:
     disc_params: Any = ()  # method=pofd: the discriminator's params; () (an empty pytree) otherwise
     disc_opt_state: Any = ()  # method=pofd: the discriminator's Adam state; () otherwise
     demo_weight_sum: Any = ()  # lfnd, lfnd_now: each demo instance's weight summed over iterations [N*T] (0 in the padding)
-    weighting: Any = ()  # lfnd, lfnd_now: the `weighting.WeightSpec` in use (arrays, so weightings vmap); () otherwise
+    weighting: Any = ()  # lfnd, lfnd_now: a `weighting.WeightSpec` given to `init` (arrays, so weightings vmap); (): the config's
 
 
 Demos = Optional[demos_lib.DemoInstances]
@@ -160,7 +160,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     e, a, m = cfg.env, cfg.algo, cfg.method
     instances = _instances_fn(cfg, env, sched.episode_length)
     bound = None if demos is None or m.name not in config_lib.DEMO_METHODS else instances(demos)
-    default_weighting = weighting.weight_spec("uniform" if m.name == "lfnd_now" else m.weighting, m.delta)
+    form = "uniform" if m.name == "lfnd_now" else m.weighting
 
     networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
     # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
@@ -235,9 +235,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             iteration=jnp.zeros((), jnp.int32),
         )
         if m.name in config_lib.JOINT_METHODS:
-            state = state.replace(
-                demo_weight_sum=jnp.zeros(demos.q.shape), weighting=default_weighting if weights is None else weights
-            )
+            state = state.replace(demo_weight_sum=jnp.zeros(demos.q.shape), weighting=() if weights is None else weights)
         return method_init(state, demos)
 
     def demo_weights(state: TrainState, stats: norm.RunningStats, demos: demos_lib.DemoInstances):
@@ -245,7 +243,10 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         valid ones; V is converted from the critic's scaled units. AUROC is NaN for a set
         without noisy flags (all False: no negatives)."""
         v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
-        w = jnp.where(demos.valid, weighting.demo_weights(demos.q, v, state.weighting.form, state.weighting.delta), 0.0)
+        spec = state.weighting  # the config's form and delta are constants; a given spec is data
+        given = isinstance(spec, weighting.WeightSpec)
+        w_all = weighting.demo_weights(demos.q, v, spec.form, spec.delta) if given else weighting.demo_weights(demos.q, v, form, m.delta)
+        w = jnp.where(demos.valid, w_all, 0.0)
         per_traj = weighting.trajectory_means(w, demos.traj_index, demos.num_trajectories, demos.valid)
         mean = lambda x: losses.masked_mean(x, demos.valid)
         stats_out = dict(

@@ -113,10 +113,7 @@ def test_evaluation_stops_when_every_episode_has_ended(pendulum_env):
 
 def test_train_evaluates_its_snapshots_as_a_loop_of_chunks_does(pendulum_env, noisy_demos):
     """`train` keeps the policy after each chunk and evaluates them all at the end, vmapped in one
-    rollout; its figures and final state are those of `init` then `chunk` after `chunk`, up to
-    float rounding: inside `train` the config's weighting (in the state since `init`) is a
-    constant XLA may fold, where each `chunk` call reads it from its state argument (measured:
-    params apart by at most 5.6e-9 after three chunks)."""
+    rollout; its figures and final state are those of `init` then `chunk` after `chunk`."""
     cfg = compose_config(PENDULUM + ["method=lfnd", "num_timesteps=4e3", "size.num_evals=3"])
     trainer = make_trainer(cfg, pendulum_env, noisy_demos)
     demos, key = trainer.demos, jax.random.key(2)
@@ -131,5 +128,5 @@ def test_train_evaluates_its_snapshots_as_a_loop_of_chunks_does(pendulum_env, no
         np.testing.assert_allclose(metrics["eval"][name], [m[name] for m in looped], rtol=1e-5, atol=1e-4)
     assert np.ptp(metrics["eval"]["eval_return"]) > 0  # three different policies were evaluated
     for a, b in zip(jax.tree.leaves(final.replace(key=None)), jax.tree.leaves(state.replace(key=None))):
-        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+        np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(jax.random.key_data(final.key), jax.random.key_data(state.key))
