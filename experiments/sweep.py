@@ -43,7 +43,7 @@ from lfnd_jax.demos import POLICY_DIR, DemoError, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import make_trainer
-from lfnd_jax.weighting import WeightSpec, weight_spec
+from lfnd_jax.weighting import WeightSpec, method_form, weight_spec
 
 # The paper's Table 1-2 columns and its weighting study (Section 4.4), as trainer overrides.
 STUDIES = {
@@ -172,7 +172,7 @@ def weight_spec_of(train_cfg) -> Optional[WeightSpec]:
     m = train_cfg.method
     if m.name not in config_lib.JOINT_METHODS:
         return None
-    return weight_spec("uniform" if m.name == "lfnd_now" else m.weighting, m.delta)
+    return weight_spec(method_form(m), m.delta)
 
 
 def program_key(train_cfg) -> str:
@@ -277,8 +277,8 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], trai
         if train_cfg.method.name not in config_lib.DEMO_METHODS:
             plans.append((runs, sched, False, program(train_cfg, env, None, cfg.seeds)))
             continue
-        weights = [weight_spec_of(configs[name][0]) for name, _ in runs]
-        weights = None if weights[0] is None else weights
+        joint = train_cfg.method.name in config_lib.JOINT_METHODS
+        weights = [weight_spec_of(configs[name][0]) for name, _ in runs] if joint else None
         plans.append((runs, sched, True, program(train_cfg, env, [g.demos for _, g in runs], cfg.seeds, weights)))
     t = time.time()
     compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)

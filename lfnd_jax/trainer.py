@@ -81,13 +81,13 @@ class Trainer:
     networks: Networks
     demos: Demos  # the instances of the set given to `make_trainer` (None if none, or method=rl)
     instances: Callable[[Any], demos_lib.DemoInstances]  # a set, checked for this env, at this gamma
-    init: Callable[..., TrainState]  # (key, demos, weighting=None)
+    init: Callable[..., TrainState]  # (key, demos, weights=None)
     iteration: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]
     iterations: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]  # iters_per_eval of them
     evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
     evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # vmappable over snapshots
     chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Metrics]]]
-    train: Callable[..., tuple[TrainState, Metrics]]  # (key, demos, weighting=None)
+    train: Callable[..., tuple[TrainState, Metrics]]  # (key, demos, weights=None)
 
 
 def raw_key(key: jax.Array) -> jax.Array:
@@ -160,7 +160,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     e, a, m = cfg.env, cfg.algo, cfg.method
     instances = _instances_fn(cfg, env, sched.episode_length)
     bound = None if demos is None or m.name not in config_lib.DEMO_METHODS else instances(demos)
-    form = "uniform" if m.name == "lfnd_now" else m.weighting
+    form = weighting.method_form(m)
 
     networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
     # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
@@ -244,9 +244,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         without noisy flags (all False: no negatives)."""
         v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
         spec = state.weighting  # the config's form and delta are constants; a given spec is data
-        given = isinstance(spec, weighting.WeightSpec)
-        w_all = weighting.demo_weights(demos.q, v, spec.form, spec.delta) if given else weighting.demo_weights(demos.q, v, form, m.delta)
-        w = jnp.where(demos.valid, w_all, 0.0)
+        w_form, w_delta = (spec.form, spec.delta) if isinstance(spec, weighting.WeightSpec) else (form, m.delta)
+        w = jnp.where(demos.valid, weighting.demo_weights(demos.q, v, w_form, w_delta), 0.0)
         per_traj = weighting.trajectory_means(w, demos.traj_index, demos.num_trajectories, demos.valid)
         mean = lambda x: losses.masked_mean(x, demos.valid)
         stats_out = dict(

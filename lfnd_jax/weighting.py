@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Optional, Union
+from typing import Any, Optional, Union
 
 import jax
 import jax.numpy as jnp
@@ -31,6 +31,12 @@ def weight_spec(form: str, delta: float) -> WeightSpec:
     return WeightSpec(jnp.int32(form_index(form)), jnp.float32(delta))
 
 
+def method_form(method: Any) -> str:
+    """The weight form a joint method's config (`MethodConfig`) trains with: LfND-noW's is
+    `uniform` whatever `method.weighting` says."""
+    return "uniform" if method.name == "lfnd_now" else method.weighting
+
+
 def demo_weights(q: jax.Array, v: jax.Array, form: Union[str, jax.Array], delta: Union[float, jax.Array] = 10.0) -> jax.Array:
     """w from the gain g = Q_sigma(s, a*) - V_pi(s), both in raw reward units; no gradient.
 
@@ -42,9 +48,8 @@ def demo_weights(q: jax.Array, v: jax.Array, form: Union[str, jax.Array], delta:
     `form` is a name or its index in `config.WEIGHTINGS` (a traced one too); `delta` may be traced.
     """
     g = jax.lax.stop_gradient(q - v)
-    index = form_index(form) if isinstance(form, str) else form
     by_form = ((g >= 0).astype(g.dtype), jnp.maximum(g / delta, 0.0), jnp.log(jnp.maximum(g, 1.0)), jnp.ones_like(g))
-    return jnp.stack(by_form)[index]
+    return by_form[form_index(form)] if isinstance(form, str) else jnp.stack(by_form)[form]
 
 
 def trajectory_means(
