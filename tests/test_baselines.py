@@ -28,9 +28,7 @@ FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive
 SMOKE = PENDULUM + ["num_timesteps=600", "size.num_evals=1", "method.pretrain_steps=50"]
 METHODS = {
     "rl": ["method=rl"],
-    "lfnd_linear": ["method=lfnd", "method.weighting=linear"],
-    "lfnd_one_zero": ["method=lfnd", "method.weighting=one_zero"],
-    "lfnd_log": ["method=lfnd", "method.weighting=log"],
+    "lfnd": ["method=lfnd", "method.weighting=linear"],
     "lfnd_now": ["method=lfnd_now"],
     "il": ["method=il"],
     "lba": ["method=lba"],
@@ -182,19 +180,14 @@ def test_lba_pretraining_lowers_demo_nll(pendulum_env, clean_demos):
 # ----------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("algo", ["ppo", "trpo"])
-@pytest.mark.parametrize("method", list(METHODS))
-def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, method, algo):
-    cfg = compose_config(SMOKE + METHODS[method] + [f"algo={algo}"])
-    keys = jax.random.split(jax.random.key(0), 2)
-    state, metrics = train_seeds(cfg, pendulum_env, None if method == "rl" else noisy_demos, keys)
+def check_runs(state, metrics, method: str, runs: tuple) -> None:
+    """Shapes, finiteness and the method's own metrics of `runs`-shaped (e.g. 2 seeds) 2-iteration runs."""
     it, ev = jax.device_get(metrics["iteration"]), jax.device_get(metrics["eval"])
-    assert ev["eval_return"].shape == (2, 1) and np.isfinite(ev["eval_return"]).all() and (ev["eval_return"] > 0).all()
+    assert ev["eval_return"].shape == (*runs, 1) and np.isfinite(ev["eval_return"]).all() and (ev["eval_return"] > 0).all()
     for name, values in it.items():
-        assert values.shape == (2, 2), name
+        assert values.shape == (*runs, 2), name
         if name != "train_episode_return":  # NaN where no training episode ended
             assert np.isfinite(values).all(), name
-    assert not np.array_equal(it["loss_total"][0], it["loss_total"][1])
     np.testing.assert_array_equal(state.iteration, 2)
     if method == "il":
         np.testing.assert_array_equal(it["train_episodes"], 0)  # no rollout
@@ -212,6 +205,36 @@ def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, m
         assert jax.tree.leaves(state.disc_params) and jax.tree.leaves(state.disc_opt_state)
     else:
         assert state.disc_params == () and state.disc_opt_state == ()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "trpo"])
+@pytest.mark.parametrize("method", list(METHODS))
+def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, method, algo):
+    cfg = compose_config(SMOKE + METHODS[method] + [f"algo={algo}"])
+    keys = jax.random.split(jax.random.key(0), 2)
+    state, metrics = train_seeds(cfg, pendulum_env, None if method == "rl" else noisy_demos, keys)
+    check_runs(state, metrics, method, (2,))
+    loss = jax.device_get(metrics["iteration"]["loss_total"])
+    assert not np.array_equal(loss[0], loss[1])
+
+
+@pytest.mark.parametrize("algo", ["ppo", "trpo"])
+def test_lfnd_weight_forms_train_vmapped_in_one_program(pendulum_env, noisy_demos, algo):
+    """LfND's other forms (one_zero, log; linear is above) as run-time `WeightSpec`s, 2 forms x 2
+    seeds in one `jit(vmap(vmap(train)))` program, as `experiments.sweep` trains them (one compile
+    for both forms instead of one each)."""
+    trainer = make_trainer(compose_config(SMOKE + ["method=lfnd", f"algo={algo}"]), pendulum_env, noisy_demos)
+    specs = jax.tree.map(lambda *x: jnp.stack(x), weight_spec("one_zero", 10.0), weight_spec("log", 10.0))
+    keys = jax.random.split(jax.random.key(0), 2)
+    seeds = jax.vmap(trainer.train, in_axes=(0, None, None))
+    train = jax.jit(jax.vmap(seeds, in_axes=(None, None, 0))).lower(keys, trainer.demos, specs).compile(compiler_options=FAST_COMPILE)
+    state, metrics = train(keys, trainer.demos, specs)
+    check_runs(state, metrics, "lfnd", (2, 2))
+    mean, pos = (jax.device_get(metrics["iteration"][k]) for k in ("demo_weight_mean", "demo_weight_pos_frac"))
+    # one_zero's weights are 1{g >= 0} (Eq. 5), so their mean is the fraction of positive weights;
+    # log's, log(max(g, 1)) (Eq. 7), are not.
+    np.testing.assert_allclose(mean[0], pos[0], rtol=1e-6)
+    assert not np.allclose(mean[1], pos[1])
 
 
 def test_one_pofd_iteration_is_one_xla_program(pendulum_env, noisy_demos):
