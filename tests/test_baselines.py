@@ -2,9 +2,10 @@
 
 Unit tests check the new loss terms against hand-computed values and LbA's pre-training; then
 every (method x algo) pair trains 2 seeds as `jax.jit(jax.vmap(train_fn))` for 2 iterations on
-inverted_pendulum. Those programs are compiled with XLA's backend optimisation off (FAST_COMPILE):
-it halves the CPU compile time (measured ~32 s -> ~17 s per program on 2 cores) and changes no
-semantics, only how fast the code runs, which these tests do not measure.
+inverted_pendulum (LfND's one_zero and log forms as run-time weightings, both in one program).
+Those programs are compiled with XLA's backend optimisation off (FAST_COMPILE): it halves the CPU
+compile time (measured ~32 s -> ~17 s per program on 2 cores) and changes no semantics, only how
+fast the code runs, which these tests do not measure.
 """
 
 import dataclasses
