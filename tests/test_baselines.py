@@ -17,6 +17,7 @@ import optax
 import pytest
 from conftest import PENDULUM, compiles_of_two_iterations
 
+from experiments.sweep import program, resolved
 from lfnd_jax import compose_config, losses, make_train_fn, make_trainer, pofd
 from lfnd_jax import config as C
 from lfnd_jax import normalize as norm
@@ -182,13 +183,15 @@ def test_lba_pretraining_lowers_demo_nll(pendulum_env, clean_demos):
 
 
 def check_runs(state, metrics, method: str, runs: tuple) -> None:
-    """Shapes, finiteness and the method's own metrics of `runs`-shaped (e.g. 2 seeds) 2-iteration runs."""
+    """Shapes, finiteness and the method's own metrics of `runs`-shaped 2-iteration runs whose last
+    axis is 2 seeds (their losses differ)."""
     it, ev = jax.device_get(metrics["iteration"]), jax.device_get(metrics["eval"])
     assert ev["eval_return"].shape == (*runs, 1) and np.isfinite(ev["eval_return"]).all() and (ev["eval_return"] > 0).all()
     for name, values in it.items():
         assert values.shape == (*runs, 2), name
         if name != "train_episode_return":  # NaN where no training episode ended
             assert np.isfinite(values).all(), name
+    assert not np.array_equal(it["loss_total"][..., 0, :], it["loss_total"][..., 1, :])
     np.testing.assert_array_equal(state.iteration, 2)
     if method == "il":
         np.testing.assert_array_equal(it["train_episodes"], 0)  # no rollout
@@ -215,21 +218,17 @@ def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, m
     keys = jax.random.split(jax.random.key(0), 2)
     state, metrics = train_seeds(cfg, pendulum_env, None if method == "rl" else noisy_demos, keys)
     check_runs(state, metrics, method, (2,))
-    loss = jax.device_get(metrics["iteration"]["loss_total"])
-    assert not np.array_equal(loss[0], loss[1])
 
 
 @pytest.mark.parametrize("algo", ["ppo", "trpo"])
 def test_lfnd_weight_forms_train_vmapped_in_one_program(pendulum_env, noisy_demos, algo):
     """LfND's other forms (one_zero, log; linear is above) as run-time `WeightSpec`s, 2 forms x 2
-    seeds in one `jit(vmap(vmap(train)))` program, as `experiments.sweep` trains them (one compile
-    for both forms instead of one each)."""
-    trainer = make_trainer(compose_config(SMOKE + ["method=lfnd", f"algo={algo}"]), pendulum_env, noisy_demos)
-    specs = jax.tree.map(lambda *x: jnp.stack(x), weight_spec("one_zero", 10.0), weight_spec("log", 10.0))
-    keys = jax.random.split(jax.random.key(0), 2)
-    seeds = jax.vmap(trainer.train, in_axes=(0, None, None))
-    train = jax.jit(jax.vmap(seeds, in_axes=(None, None, 0))).lower(keys, trainer.demos, specs).compile(compiler_options=FAST_COMPILE)
-    state, metrics = train(keys, trainer.demos, specs)
+    seeds in one program built by `experiments.sweep.program`, as the sweeps train them (one
+    compile for both forms instead of one each)."""
+    train_cfg, _ = resolved(SMOKE + ["method=lfnd", f"algo={algo}"])
+    specs = [weight_spec("one_zero", 10.0), weight_spec("log", 10.0)]
+    prog = program(train_cfg, pendulum_env, [noisy_demos, noisy_demos], 2, specs)
+    state, metrics = prog.fn.lower(*prog.args).compile(compiler_options=FAST_COMPILE)(*prog.args)
     check_runs(state, metrics, "lfnd", (2, 2))
     mean, pos = (jax.device_get(metrics["iteration"][k]) for k in ("demo_weight_mean", "demo_weight_pos_frac"))
     # one_zero's weights are 1{g >= 0} (Eq. 5), so their mean is the fraction of positive weights;
