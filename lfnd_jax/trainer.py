@@ -85,7 +85,8 @@ class Trainer:
     iteration: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]
     iterations: Callable[[TrainState, Demos], tuple[TrainState, Metrics]]  # iters_per_eval of them
     evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
-    evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # vmappable over snapshots
+    evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # one policy
+    evaluate_snapshots: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # S stacked policies, S keys
     chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Metrics]]]
     train: Callable[..., tuple[TrainState, Metrics]]  # (key, demos, weights=None)
 
@@ -344,30 +345,44 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         _require_demos(m.name, demos)
         return method_iteration(state, demos)
 
-    def evaluate_params(params: Params, stats: norm.RunningStats, key: jax.Array) -> Metrics:
-        """Deterministic policy (tanh of the mean) for one episode in each of `num_eval_envs` envs.
+    def evaluate_snapshots(params: Params, stats: norm.RunningStats, keys: jax.Array) -> Metrics:
+        """Deterministic policy (tanh of the mean) of each of S snapshots (the leading axis of
+        `params`, `stats` and `keys`) for one episode in each of `num_eval_envs` envs; metrics of
+        shape (S,).
 
-        A `while_loop` that stops once every episode has ended: an evaluation is as many
-        sequential env steps as its longest episode, and early in training, when policies fall
-        within a few dozen steps, that is far fewer than the time limit (`eval_steps`).
+        All S x num_eval_envs episodes step together in one `while_loop` that stops once every
+        episode has ended: an evaluation is as many sequential env steps as its longest episode,
+        and early in training, when policies fall within a few dozen steps, that is far fewer than
+        the time limit (`eval_steps`). One flat loop computes what a `vmap` of a per-snapshot loop
+        would (finished episodes are masked either way), but a `vmap`-ed `while_loop` whose
+        predicate differs per snapshot takes JAX several times as long to trace and compile.
         """
-        env_state = jax.vmap(test_env.reset)(jax.random.split(key, sched.num_eval_envs))
+        num_snapshots, n = keys.shape[0], sched.num_eval_envs
+        env_keys = jax.vmap(lambda k: jax.random.split(k, n))(keys)  # typed keys or raw uint32 ones
+        env_state = jax.vmap(test_env.reset)(env_keys.reshape((num_snapshots * n,) + env_keys.shape[2:]))
         step_fn = jax.vmap(test_env.step)
+        act = jax.vmap(lambda p, s, obs: jnp.tanh(networks.dist(p, s, obs)[0]))
 
         def step(carry):
             env_state, ret, length, active, t = carry
-            loc, _ = networks.dist(params, stats, env_state.obs)
-            env_state = step_fn(env_state, jnp.tanh(loc))
+            action = act(params, stats, env_state.obs.reshape(num_snapshots, n, -1))
+            env_state = step_fn(env_state, action.reshape(num_snapshots * n, -1))
             ret = ret + jnp.where(active, env_state.reward, 0.0)
             length = length + active
             active = active & (env_state.done == 0)
             return env_state, ret, length, active, t + 1
 
         running = lambda carry: (carry[4] < eval_steps) & carry[3].any()
-        zeros = jnp.zeros(sched.num_eval_envs)
-        carry = (env_state, zeros, zeros, jnp.ones(sched.num_eval_envs, bool), jnp.zeros((), jnp.int32))
+        zeros = jnp.zeros(num_snapshots * n)
+        carry = (env_state, zeros, zeros, jnp.ones(num_snapshots * n, bool), jnp.zeros((), jnp.int32))
         _, ret, length, _, _ = jax.lax.while_loop(running, step, carry)
-        return dict(eval_return=ret.mean(), eval_return_std=ret.std(), eval_length=length.mean() * e.action_repeat)
+        ret, length = ret.reshape(num_snapshots, n), length.reshape(num_snapshots, n)
+        return dict(eval_return=ret.mean(1), eval_return_std=ret.std(1), eval_length=length.mean(1) * e.action_repeat)
+
+    def evaluate_params(params: Params, stats: norm.RunningStats, key: jax.Array) -> Metrics:
+        """`evaluate_snapshots` of one policy: scalar metrics."""
+        stacked = jax.tree.map(lambda x: x[None], (params, stats, key))
+        return jax.tree.map(lambda x: x[0], evaluate_snapshots(*stacked))
 
     def eval_key(state: TrainState) -> tuple[TrainState, jax.Array]:
         key, k_eval = jax.random.split(state.key)
@@ -391,7 +406,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         the same as a loop of `chunk`.
 
         The policy after every `iters_per_eval` iterations is kept, and all of them are evaluated
-        after training, `vmap`-ed in one rollout: an evaluation is up to `episode_length`
+        after training in one rollout (`evaluate_snapshots`): an evaluation is up to `episode_length`
         sequential env steps (often more than the training between two of them), and on a GPU
         the simulator's step takes about as long for a few envs as for thousands.
         """
@@ -403,11 +418,11 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             return state, (metrics, (state.params, state.normalizer, k_eval))
 
         state, (per_iter, snapshots) = jax.lax.scan(train_chunk, state, None, length=sched.num_evals)
-        per_eval = jax.vmap(evaluate_params)(*snapshots)
+        per_eval = evaluate_snapshots(*snapshots)
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 
-    return Trainer(cfg, sched, networks, bound, instances, init, iteration, iterations, evaluate, evaluate_params, chunk, train)
+    return Trainer(cfg, sched, networks, bound, instances, init, iteration, iterations, evaluate, evaluate_params, evaluate_snapshots, chunk, train)
 
 
 def make_train_fn(cfg: Any, env: Env, demos: Optional[Any] = None) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Optional
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from omegaconf import OmegaConf
 
@@ -89,8 +90,8 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
 
     t = time.time()
     stacked = jax.tree.map(lambda *xs: np.stack(xs), *snapshots)
-    evaluate_all = jax.jit(jax.vmap(trainer.evaluate_params, in_axes=(0, 0, None)))
-    evals = jax.device_get(evaluate_all(*stacked, jax.random.key(cfg.seed + 1)))
+    keys = jnp.broadcast_to(jax.random.key(cfg.seed + 1), (len(snapshots),))
+    evals = jax.device_get(jax.jit(trainer.evaluate_snapshots)(*stacked, keys))
     eval_time = time.time() - t
     for c, chunk in enumerate(chunks):
         chunk.update({k: float(v[c]) for k, v in evals.items()})
