@@ -16,8 +16,11 @@ from omegaconf import DictConfig, OmegaConf
 
 CONF_DIR = Path(__file__).parent / "conf"
 
-ENV_NAMES = ("halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum", "walker2d")
-BACKENDS = ("mjx", "generalized", "positional", "spring")
+ENV_NAMES = ("halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum", "walker2d")  # the paper's
+TEST_ENV_NAMES = ("cartpole",)  # pure-JAX CPU smoke/test envs (lfnd_jax/cartpole.py), not the paper's
+BRAX_BACKENDS = ("mjx", "generalized", "positional", "spring")  # the paper's envs run on these
+JAX_BACKEND = "jax"  # the test envs' only backend: they are plain JAX functions
+BACKENDS = BRAX_BACKENDS + (JAX_BACKEND,)
 ALGO_NAMES = ("ppo", "trpo")
 METHOD_NAMES = ("rl", "lfnd", "lfnd_now", "il", "lba", "pofd")
 DEMO_METHODS = ("lfnd", "lfnd_now", "il", "lba", "pofd")  # methods that need demonstrations
@@ -199,10 +202,20 @@ def _one_of(value: str, valid: tuple, option: str) -> None:
     _require(value in valid, f"unknown {option} '{value}'; valid: {', '.join(valid)}")
 
 
+def check_env(name: str, backend: str) -> None:
+    """An env name and a backend it runs on: the paper's envs take a brax backend, the test envs
+    (`cartpole`) only `jax`; otherwise a `ConfigError` naming `env.backend`."""
+    _one_of(name, ENV_NAMES + TEST_ENV_NAMES, "env")
+    _one_of(backend, BACKENDS, "env.backend")
+    if name in TEST_ENV_NAMES:
+        _require(backend == JAX_BACKEND, f"env.backend '{backend}' is a brax backend; env '{name}' is pure JAX: use env.backend={JAX_BACKEND}")
+    else:
+        _require(backend in BRAX_BACKENDS, f"env.backend '{backend}' is only for {', '.join(TEST_ENV_NAMES)}; env '{name}' runs on {', '.join(BRAX_BACKENDS)}")
+
+
 def validate(cfg: TrainConfig) -> None:
     """Check names and numbers before anything compiles; raise `ConfigError` naming the option."""
-    _one_of(cfg.env.name, ENV_NAMES, "env")
-    _one_of(cfg.env.backend, BACKENDS, "env.backend")
+    check_env(cfg.env.name, cfg.env.backend)
     _one_of(cfg.algo.name, ALGO_NAMES, "algo")
     _one_of(cfg.method.name, METHOD_NAMES, "method")
     _one_of(cfg.method.weighting, WEIGHTINGS, "method.weighting")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import warnings
+from typing import Optional
 
 import jax
 import jax.numpy as jnp
@@ -15,15 +16,17 @@ from brax import envs as brax_envs
 from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers.training import EpisodeWrapper
 
-from lfnd_jax.config import BACKENDS, ENV_NAMES, ConfigError
+from lfnd_jax.cartpole import CartPole
+from lfnd_jax.config import JAX_BACKEND, TEST_ENV_NAMES, check_env
 
 
-def make_env(name: str, backend: str = "mjx", **kwargs) -> Env:
-    """A Brax env of the paper's set (`ENV_NAMES`) on `backend` (MJX by default)."""
-    if name not in ENV_NAMES:
-        raise ConfigError(f"unknown env '{name}'; valid: {', '.join(ENV_NAMES)}")
-    if backend not in BACKENDS:
-        raise ConfigError(f"unknown env.backend '{backend}'; valid: {', '.join(BACKENDS)}")
+def make_env(name: str, backend: Optional[str] = None, **kwargs) -> Env:
+    """A Brax env of the paper's set (`ENV_NAMES`) on `backend` (None: MJX), or the pure-JAX
+    test env `cartpole` (backend None or `jax`); `ConfigError` for any other pair."""
+    backend = backend or (JAX_BACKEND if name in TEST_ENV_NAMES else "mjx")
+    check_env(name, backend)
+    if name == "cartpole":
+        return CartPole(**kwargs)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*not actively being maintained.*")
         return StaticSizes(brax_envs.get_environment(name, backend=backend, **kwargs))

@@ -24,13 +24,15 @@ from lfnd_jax.algos.ppo import Batch, DemoBatch  # noqa: E402
 from lfnd_jax.demos import collect  # noqa: E402
 from lfnd_jax.networks import make_networks  # noqa: E402
 
-# inverted_pendulum on the `generalized` backend compiles in seconds on a 2-core CPU.
-PENDULUM = ["env=inverted_pendulum", "env.backend=generalized", "size=tiny"]
+# The pure-JAX cartpole (brax inverted_pendulum's interface) traces and compiles a training
+# program ~3x faster than brax's pendulum on its `generalized` backend on a 2-core CPU.
+PENDULUM = ["env=cartpole", "size=tiny"]
 # A smooth linear controller, tanh(K . [angle, angular vel, cart pos, cart vel] + noise), that
-# balances brax's inverted pendulum for the full 1000 steps (K found by a grid search). The
-# exploration noise makes the demos visit more than the upright equilibrium, as a trained
-# stochastic expert's would.
-EXPERT_GAINS = jnp.array([5.0, 0.5, 0.3, 0.3])
+# balances the cartpole for the full 1000 steps (K found by a grid search, 16 of 16 noisy
+# episodes; brax's inverted pendulum, damped, was balanced by [5, 0.5, 0.3, 0.3], which holds
+# the undamped cartpole only 160-400 steps). The exploration noise makes the demos visit more
+# than the upright equilibrium, as a trained stochastic expert's would.
+EXPERT_GAINS = jnp.array([10.0, 1.0, 0.3, 0.3])
 EXPERT_NOISE = 0.5
 
 
@@ -58,7 +60,7 @@ def concat(a: Demonstrations, b: Demonstrations, noisy_b: bool = True) -> Demons
 
 @pytest.fixture(scope="session")
 def pendulum_env():
-    return make_env("inverted_pendulum", backend="generalized")
+    return make_env("cartpole")
 
 
 @pytest.fixture(scope="session")

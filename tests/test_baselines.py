@@ -2,10 +2,10 @@
 
 Unit tests check the new loss terms against hand-computed values and LbA's pre-training; then
 every (method x algo) pair trains 2 seeds as `jax.jit(jax.vmap(train_fn))` for 2 iterations on
-inverted_pendulum (LfND's one_zero and log forms as run-time weightings, both in one program).
+the cartpole (LfND's one_zero and log forms as run-time weightings, both in one program).
 Those programs are compiled with XLA's backend optimisation off (FAST_COMPILE): it halves the CPU
-compile time (measured ~32 s -> ~17 s per program on 2 cores) and changes no semantics, only how
-fast the code runs, which these tests do not measure.
+compile time (measured ~32 s -> ~17 s per brax inverted_pendulum program on 2 cores) and changes
+no semantics, only how fast the code runs, which these tests do not measure.
 """
 
 import dataclasses
@@ -250,7 +250,7 @@ def test_one_pofd_iteration_is_one_xla_program(pendulum_env, noisy_demos):
 
 
 def test_il_learns_from_clean_demos(pendulum_env, clean_demos):
-    """20 iterations x 16 Adam steps of BC on the clean pendulum demos balance the pole for long."""
+    """20 iterations x 16 Adam steps of BC on the clean cartpole demos balance the pole for long."""
     uniform = lambda obs, k: jax.random.uniform(k, (1,), minval=-1, maxval=1)
     random_return = float(collect(pendulum_env, uniform, jax.random.PRNGKey(3), 8, 1000).returns().mean())
     cfg = compose_config(PENDULUM + ["method=il", "num_timesteps=6400", "size.num_evals=2"])
@@ -260,5 +260,5 @@ def test_il_learns_from_clean_demos(pendulum_env, clean_demos):
     nll = jax.device_get(metrics["iteration"]["loss_demo"])
     assert random_return < 30
     assert (returns[:, -1] > 10 * random_return).all(), (returns, random_return)
-    assert returns[:, -1].mean() > 400, returns  # measured: 1000 (the episode limit) for 4 of 4 seeds
+    assert returns[:, -1].mean() > 400, returns  # measured on the cartpole: 1000 (the episode limit) and 527 (random: 4)
     assert (nll[:, -1] < nll[:, 0]).all()

@@ -811,10 +811,12 @@ def test_validate_accepts_defaults():
 @pytest.mark.parametrize(
     "parts, pattern",
     [
-        (dict(env=dict(name="pong")), r"unknown env 'pong'; valid: halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
+        (dict(env=dict(name="pong")), r"unknown env 'pong'; valid: halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d, cartpole"),
         (dict(method=dict(name="gail")), r"unknown method 'gail'; valid: rl, lfnd, lfnd_now"),
         (dict(method=dict(weighting="sqrt")), r"unknown method\.weighting 'sqrt'; valid: one_zero, linear, log, uniform"),
-        (dict(env=dict(backend="bullet")), r"unknown env\.backend 'bullet'; valid: mjx"),
+        (dict(env=dict(backend="bullet")), r"unknown env\.backend 'bullet'; valid: mjx, generalized, positional, spring, jax"),
+        (dict(env=dict(backend="jax")), r"env\.backend 'jax' is only for cartpole; env 'walker2d' runs on mjx, generalized, positional, spring"),
+        (dict(env=dict(name="cartpole")), r"env\.backend 'mjx' is a brax backend; env 'cartpole' is pure JAX: use env\.backend=jax"),
         (dict(size=dict(name="huge")), r"unknown size 'huge'"),
         (dict(method=dict(delta=0.0)), r"method\.delta must be > 0"),
         (dict(method=dict(delta=-1.0)), r"method\.delta must be > 0"),
@@ -839,3 +841,44 @@ def test_composed_bad_weighting_fails_validation():
     cfg = C.to_train_config(C.compose_config(["method=lfnd", "method.weighting=sqrt"]))
     with pytest.raises(ConfigError, match=r"method\.weighting 'sqrt'; valid: one_zero"):
         C.validate(cfg)
+
+
+# ----------------------------------------------------------------------------------------------
+# The cartpole test env: classic cart-pole equations, brax inverted_pendulum's interface
+# ----------------------------------------------------------------------------------------------
+
+
+def test_cartpole_substep_hand_computed():
+    from lfnd_jax.cartpole import substep
+
+    # Pole at 0.1 rad, at rest, no force: M = 15.5 kg, temp = 0,
+    # thdd = 9.81 sin(0.1) / (0.3 (4/3 - 5 cos(0.1)^2 / 15.5)), xdd = -5 * 0.3 * thdd cos(0.1) / 15.5.
+    thdd = 9.81 * math.sin(0.1) / (0.3 * (4 / 3 - 5 * math.cos(0.1) ** 2 / 15.5))
+    xdd = -5 * 0.3 * thdd * math.cos(0.1) / 15.5
+    expected = [0.02 * 0.02 * xdd, 0.1 + 0.02 * 0.02 * thdd, 0.02 * xdd, 0.02 * thdd]
+    np.testing.assert_allclose(substep(jnp.array([0.0, 0.1, 0.0, 0.0]), jnp.array(0.0)), expected, **F32)
+    # Upright at rest is an equilibrium; a push to +x tips the pole back (angle < 0), as brax's
+    # hinge does; the slider stops the cart at +-1 m.
+    np.testing.assert_array_equal(substep(jnp.zeros(4), jnp.array(0.0)), np.zeros(4))
+    pushed = substep(jnp.zeros(4), jnp.array(300.0))
+    assert pushed[0] > 0 and pushed[2] > 0 and pushed[1] < 0 and pushed[3] < 0
+    stopped = substep(jnp.array([0.999, 0.0, 1.0, 0.0]), jnp.array(0.0))
+    assert stopped[0] == 1.0 and stopped[2] == 0.0
+
+
+def test_cartpole_has_brax_inverted_pendulums_interface():
+    from lfnd_jax.envs import make_env
+
+    env = make_env("cartpole")
+    assert (env.observation_size, env.action_size, env.backend) == (4, 1, "jax")
+    state = env.reset(jax.random.PRNGKey(0))
+    assert state.obs.shape == (4,) and (np.abs(state.obs) <= 0.01).all() and state.pipeline_state is None
+    assert (float(state.reward), float(state.done), state.metrics, set(state.info)) == (0.0, 0.0, {}, {"time_out"})
+    step = env.step(state, jnp.array([2.0]))  # clipped to 1: 300 N
+    np.testing.assert_allclose(step.obs, env.step(state, jnp.array([1.0])).obs)
+    assert (float(step.reward), float(step.done)) == (1.0, 0.0)
+    tipped = env.step(state.replace(obs=jnp.array([0.0, 0.25, 0.0, 0.0])), jnp.zeros(1))
+    assert float(tipped.done) == float(tipped.info["time_out"]) == 1.0  # |angle| > 0.2
+    with pytest.raises(ConfigError, match=r"env\.backend 'generalized' is a brax backend; env 'cartpole' is pure JAX"):
+        make_env("cartpole", "generalized")
+    assert C.to_train_config(C.compose_config(["env=cartpole"])).env.backend == "jax"
