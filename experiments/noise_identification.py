@@ -11,7 +11,8 @@ instances from bad ones?
    same trainer settings) trains on each group alone, `seeds` seeds each, all groups and seeds in
    one program (the groups are packed to one shape); its mean / max / final eval return per
    group is the study's figure.
-Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`. Seeds are 0..n-1.
+Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`. Seeds are 0..n-1. The demo set is
+the trainer's `demos=` (after `--`; a path or a shipped set's name), else the env's shipped set.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def noise_identification(cfg: NoiseIdConfig, trainer_overrides: list[str], log=p
     if cfg.groups < 2:
         raise config_lib.ConfigError(f"groups must be >= 2, got {cfg.groups}")
     env = make_env(cfg.env, lfnd_cfg.env.backend)
-    demos = load_demos(cfg.env, env.observation_size, env.action_size, sched.episode_length)
+    demos = load_demos(lfnd_cfg.demos or cfg.env, env.observation_size, env.action_size, sched.episode_length)
     if demos.noisy is None:
         raise DemoError(f"the {cfg.env} set has no `noisy` flags: nothing to identify")
 

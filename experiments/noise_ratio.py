@@ -1,7 +1,8 @@
 """`python -m experiments.noise_ratio env=walker2d algo=trpo ratios=0,0.1,...,1 seeds=5 out=DIR [-- TRAINER_OVERRIDES]`.
 
 The paper's noise-ratio study (Section 4.2): for each noise ratio, a demo set regenerated from
-the env's shipped expert and immature policies (10 trajectories, `demo_seed`), and the `table`
+the env's shipped expert and immature policies (or those in `policies=DIR`; 10 trajectories,
+`demo_seed`), and the `table`
 study's variants on it (`experiments.sweep.sweep_groups`): each variant trains every ratio's set
 and every seed in ONE compiled program (the sets share their shape, and the demo instances are
 a run-time argument), one group directory per ratio as `experiments.sweep` writes it; resumable
@@ -33,6 +34,7 @@ class NoiseRatioConfig:
     variants: Optional[str] = None  # a subset of the table study's; must include lfnd
     seeds: int = 5
     demo_seed: int = 0
+    policies: Optional[str] = None  # None: the env's shipped policies
     out: str = "experiments/results/noise_ratio"
 
 
@@ -56,7 +58,8 @@ def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=p
     if cfg.variants is not None and "lfnd" not in cfg.variants.split(","):
         raise config_lib.ConfigError("variants must include lfnd (the study compares LfND with the others)")
     sweep_cfg = SweepConfig(
-        study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed
+        study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed,
+        policies=cfg.policies,
     )
     group_dirs = sweep_groups(sweep_cfg, ratios, trainer_overrides, log)
     groups = {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)}

@@ -12,7 +12,9 @@ has not done yet, times every seed, in one program (`jit(vmap(vmap(train)))` ove
 Options (key=value): `study` (table | weighting; which variants), `variants` (comma list to run
 a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n-1), `out`,
 `noise_ratio` (none: the env's shipped set; else a set regenerated from the shipped expert and
-immature policies with `demo_seed`, saved beside the results), `compile_workers` (how many
+immature policies with `demo_seed`, saved beside the results), `policies` (a directory with the
+`expert.msgpack` and `immature.msgpack` to regenerate from instead of the shipped ones, e.g.
+`lfnd_jax.demos.train_experts`' out), `compile_workers` (how many
 variants' programs compile at once, default 6: all of them are compiled before the first
 runs), `merge_weightings` (1, the default: variants that differ only in their weighting —
 LfND's forms and deltas, LfND-noW — train in one program, their weightings `vmap`-ed as data
@@ -76,6 +78,7 @@ class SweepConfig:
     out: str = "experiments/results/sweeps"
     noise_ratio: Optional[float] = None
     demo_seed: int = 0
+    policies: Optional[str] = None  # None: the env's shipped policies (POLICY_DIR/<env>)
     compile_workers: int = 6
     merge_weightings: int = 1
 
@@ -120,7 +123,7 @@ def selected(cfg: SweepConfig) -> dict[str, list[str]]:
 
 def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int) -> Demonstrations:
     """The env's shipped set (`noise_ratio` None), or one regenerated at `noise_ratio` from the
-    shipped policies with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`."""
+    shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`."""
     if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
     from lfnd_jax.demos.__main__ import DemosConfig, make_demos
@@ -128,7 +131,7 @@ def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, 
     path = group_dir / f"demos_nr{noise_ratio:g}_seed{cfg.demo_seed}.npz"
     if path.exists():
         return load_demos(path, env.observation_size, env.action_size, episode_length)
-    policies = POLICY_DIR / cfg.env
+    policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
     demos_cfg = DemosConfig(
         env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
         expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),

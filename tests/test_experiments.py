@@ -15,9 +15,12 @@ from experiments.report import report
 from experiments.summarize import main as summarize
 from experiments.sweep import STUDIES, resolved
 from experiments.sweep import main as sweep_main
-from lfnd_jax import load_demos, make_env, make_train_fn
+from lfnd_jax import load_demos, make_env, make_train_fn, save_demos
 
 ROOT = Path(__file__).resolve().parents[1]
+# The shipped inverted_pendulum expert and immature policies: sized for the cartpole (obs 4,
+# action 1), the sets these tests regenerate from them are rolled out on it.
+POLICIES = f"policies={ROOT / 'lfnd_jax/data/policies/inverted_pendulum'}"
 
 
 def _fake_run(out: Path, name: str, returns: list) -> None:
@@ -48,14 +51,14 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
-    0.2 from the shipped pendulum policies: the two LfND weightings train in one program, and
+    0.2 from the shipped pendulum policies on the cartpole: the two LfND weightings train in one program, and
     each one's curves are a single-config `make_train_fn` run's; a rerun skips what is done; the
     report has both tables and the figure."""
-    args = ["study=weighting", "variants=rl,linear10,log", "env=inverted_pendulum", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2"]
-    trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    args = ["study=weighting", "variants=rl,linear10,log", "env=cartpole", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2", POLICIES]
+    trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     assert sweep_main(args + trainer) == 0
     assert "compiled 2 program(s)" in capsys.readouterr().out
-    group = tmp_path / "inverted_pendulum_ppo_nr0.2"
+    group = tmp_path / "cartpole_ppo_nr0.2"
     demos = load_demos(group / "demos_nr0.2_seed0.npz")
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 2
     result = json.loads((group / "linear10.json").read_text())
@@ -65,16 +68,16 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     log = json.loads((group / "log.json").read_text())
     assert (log["variants_in_program"], log["sets_in_program"]) == (["linear10", "log"], 2)
     assert "demo_auroc" not in json.loads((group / "rl.json").read_text())
-    cfg, _ = resolved(["env=inverted_pendulum", "algo=ppo", *trainer[1:], *STUDIES["weighting"]["log"]])
-    _, single = jax.device_get(jax.jit(make_train_fn(cfg, make_env("inverted_pendulum", "generalized"), demos))(jax.random.key(1)))
+    cfg, _ = resolved(["env=cartpole", "algo=ppo", *trainer[1:], *STUDIES["weighting"]["log"]])
+    _, single = jax.device_get(jax.jit(make_train_fn(cfg, make_env("cartpole"), demos))(jax.random.key(1)))
     np.testing.assert_allclose(log["eval_return"][1], single["eval"]["eval_return"], rtol=1e-3, atol=1e-2)
     np.testing.assert_allclose(log["demo_weight_mean"][1], single["iteration"]["demo_weight_mean"].reshape(2, -1).mean(axis=1), rtol=1e-3)
     capsys.readouterr()
     assert sweep_main(args + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 3
     text = report(tmp_path)
-    assert "## Table 1" in text and "## Table 2" in text and "| inverted_pendulum_ppo_nr0.2 |" in text
-    assert (tmp_path / "inverted_pendulum_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"
+    assert "## Table 1" in text and "## Table 2" in text and "| cartpole_ppo_nr0.2 |" in text
+    assert (tmp_path / "cartpole_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_sweep_rejects_bad_options(capsys):
@@ -90,16 +93,18 @@ def test_sweep_rejects_bad_options(capsys):
         assert message in capsys.readouterr().err
 
 
-def test_noise_identification_at_toy_size(tmp_path):
-    """LfND's averaged instance weights on the shipped pendulum set put the noisy trajectories'
-    instances in the low-weight group; IL runs on each group; JSON, table and figure written."""
-    args = ["env=inverted_pendulum", "algo=ppo", "seeds=2", "groups=2", f"out={tmp_path}"]
-    trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=1"]
+def test_noise_identification_at_toy_size(tmp_path, noisy_demos):
+    """LfND's averaged instance weights on a 50%-noisy cartpole set (the trainer's `demos=`) put
+    the noisy trajectories' instances in the low-weight group; IL runs on each group; JSON, table
+    and figure written."""
+    demo_file = save_demos(noisy_demos, tmp_path / "demos.npz")
+    args = ["env=cartpole", "algo=ppo", "seeds=2", "groups=2", f"out={tmp_path}"]
+    trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=1", f"demos={demo_file}"]
     assert noise_id_main(args + trainer) == 0
-    out = tmp_path / "inverted_pendulum_ppo"
+    out = tmp_path / "cartpole_ppo"
     result = json.loads((out / "noise_identification.json").read_text())
     groups = result["groups"]
-    demos = load_demos("inverted_pendulum")
+    demos = noisy_demos
     assert sum(g["size"] for g in groups) == demos.lengths.sum()
     assert groups[0]["mean_weight"] <= groups[1]["mean_weight"]
     assert groups[0]["noisy_fraction"] > groups[1]["noisy_fraction"]
@@ -123,16 +128,17 @@ def test_instance_groups_share_one_shape():
 
 
 def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
-    """Two noise ratios, rl vs lfnd, 2 seeds: one group per ratio and the improvement table. LfND
+    """Two noise ratios of sets regenerated from the shipped pendulum policies on the cartpole,
+    rl vs lfnd, 2 seeds: one group per ratio and the improvement table. LfND
     trains both ratios' sets in one program (rl, without demos, once for both); its curve at a
     ratio is a single-set `make_train_fn` run's; a rerun skips every variant."""
-    args = ["env=inverted_pendulum", "algo=ppo", "ratios=0.2,0.8", "variants=rl,lfnd", "seeds=2", f"out={tmp_path}"]
-    trainer = ["--", "env.backend=generalized", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    args = ["env=cartpole", "algo=ppo", "ratios=0.2,0.8", "variants=rl,lfnd", "seeds=2", f"out={tmp_path}", POLICIES]
+    trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     assert noise_ratio_main(args + trainer) == 0
-    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["inverted_pendulum_ppo_nr0.2", "inverted_pendulum_ppo_nr0.8"]
-    result = json.loads((tmp_path / "inverted_pendulum_ppo_noise_ratio.json").read_text())
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["cartpole_ppo_nr0.2", "cartpole_ppo_nr0.8"]
+    result = json.loads((tmp_path / "cartpole_ppo_noise_ratio.json").read_text())
     assert result["ratios"] == [0.2, 0.8] and list(result["improvement"]) == ["rl"]
-    group = lambda r: {v: json.loads((tmp_path / f"inverted_pendulum_ppo_nr{r}" / f"{v}.json").read_text()) for v in ("rl", "lfnd")}
+    group = lambda r: {v: json.loads((tmp_path / f"cartpole_ppo_nr{r}" / f"{v}.json").read_text()) for v in ("rl", "lfnd")}
     for ratio, value in zip((0.2, 0.8), result["improvement"]["rl"]):
         g = group(ratio)
         expected = np.mean(np.mean(g["lfnd"]["eval_return"], axis=1)) / np.mean(np.mean(g["rl"]["eval_return"], axis=1))
@@ -141,9 +147,9 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     assert group(0.2)["rl"]["eval_return"] == group(0.8)["rl"]["eval_return"]
 
     # seed 1 at ratio 0.8 from the two-ratio program = a single-set run of that seed
-    demos = load_demos(tmp_path / "inverted_pendulum_ppo_nr0.8" / "demos_nr0.8_seed0.npz")
-    cfg, sched = resolved(["env=inverted_pendulum", "algo=ppo", *trainer[1:], *STUDIES["table"]["lfnd"]])
-    env = make_env("inverted_pendulum", "generalized")
+    demos = load_demos(tmp_path / "cartpole_ppo_nr0.8" / "demos_nr0.8_seed0.npz")
+    cfg, sched = resolved(["env=cartpole", "algo=ppo", *trainer[1:], *STUDIES["table"]["lfnd"]])
+    env = make_env("cartpole")
     _, single = jax.device_get(jax.jit(make_train_fn(cfg, env, demos))(jax.random.key(1)))
     lfnd = group(0.8)["lfnd"]
     np.testing.assert_allclose(lfnd["eval_return"][1], single["eval"]["eval_return"], rtol=1e-5)
