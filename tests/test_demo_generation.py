@@ -1,4 +1,4 @@
-"""Expert/immature training and noisy demo-set generation (CPU, inverted_pendulum)."""
+"""Expert/immature training and noisy demo-set generation (CPU, on the cartpole), and the shipped sets."""
 
 import json
 import os
@@ -29,8 +29,8 @@ def policies(tmp_path_factory):
 
 def demos_cfg(policies, tmp_path, **kw):
     base = dict(
-        env="inverted_pendulum",
-        backend="generalized",
+        env="cartpole",
+        backend="jax",
         num_trajectories=4,
         noise_ratio=0.5,
         expert=str(policies["expert"]),
