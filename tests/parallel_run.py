@@ -10,7 +10,9 @@ import numpy as np
 from lfnd_jax import ConfigError, compose_config
 from lfnd_jax.train import run
 
-PENDULUM = ["env=inverted_pendulum", "env.backend=generalized", "size=tiny"]
+# conftest.PENDULUM, with the shipped inverted_pendulum set (obs 4, action 1, as the cartpole's)
+# for the default method, lfnd: the cartpole ships no set.
+PENDULUM = ["env=cartpole", "size=tiny", "demos=inverted_pendulum"]
 SHORT = ["num_timesteps=1280", "size.num_evals=2", "checkpoint_every=0"]  # 4 iterations of 320 steps
 
 
