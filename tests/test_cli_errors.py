@@ -15,16 +15,18 @@ from conftest import PENDULUM
 
 ROOT = Path(__file__).resolve().parents[1]
 P = PENDULUM
-ENVS = "halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"
+ENVS = "cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"
 
 # (arguments, message on stderr); "{tmp}" is the fixture's directory of bad files.
 CASES = [
     (P[1:] + ["env=bogus"], f"unknown env 'bogus'; valid: {ENVS}"),
     (P + ["algo=sac"], "unknown algo 'sac'; valid: ppo, trpo"),
     (P + ["method=gail"], "unknown method 'gail'; valid: "),
-    (P[:2] + ["size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
+    (P[:1] + ["size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
     (P + ["method=lfnd", "method.weighting=bogus"], "unknown method.weighting 'bogus'; valid: one_zero, linear, log, uniform"),
-    (P[:1] + P[2:] + ["env.backend=physx"], "unknown env.backend 'physx'; valid: mjx, generalized, positional, spring"),
+    (P + ["env.backend=physx"], "unknown env.backend 'physx'; valid: mjx, generalized, positional, spring, jax"),
+    (P + ["env.backend=mjx"], "env.backend 'mjx' is a brax backend; env 'cartpole' is pure JAX: use env.backend=jax"),
+    (["env=walker2d", "env.backend=jax"], "env.backend 'jax' is only for cartpole; env 'walker2d' runs on mjx, generalized, positional, spring"),
     (P + ["method=lfnd", "method.delta=-1"], "method.delta must be > 0, got -1.0"),
     (P + ["method=lfnd", "method.lam=-0.5"], "method.lam must be >= 0, got -0.5"),
     (P + ["size.num_envs=5"], "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)"),
