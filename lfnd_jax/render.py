@@ -43,6 +43,8 @@ def main(argv: Optional[list] = None) -> int:
     try:
         run_dir, opts = parse_args(list(sys.argv[1:] if argv is None else argv), {"out": "policy.html", "checkpoint": None, "seed": 0})
         policy, cfg, env, source = load_run_policy(run_dir, opts["checkpoint"])
+        if cfg.env.backend == config_lib.JAX_BACKEND:
+            raise config_lib.ConfigError(f"render draws a brax system; env '{cfg.env.name}' is pure JAX (backend jax) and has none")
         states = episode_states(env, policy, config_lib.schedule(cfg).episode_length, opts["seed"])
     except (config_lib.ConfigError, DemoError) as err:
         print(f"error: {err}", file=sys.stderr)

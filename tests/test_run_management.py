@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import PENDULUM
+from conftest import PENDULUM, SHIPPED_DEMOS
 from faults import NaNRewardWrapper
 
 from lfnd_jax import checkpoint, compose_config, evaluate, render
@@ -22,7 +22,7 @@ from lfnd_jax.config import ConfigError, load_run_config
 from lfnd_jax.trainer import TrainState
 
 # 16 iterations of 320 steps in 4 chunks of 4: checkpoints at iterations 4, 8, 12, 16.
-OVERRIDES = PENDULUM + ["num_timesteps=4e3"]
+OVERRIDES = PENDULUM + [SHIPPED_DEMOS, "num_timesteps=4e3"]
 
 
 class Interrupt(Exception):
@@ -152,14 +152,22 @@ class Scripts(HTMLParser):
 
 
 def test_evaluate_and_render(runs, tmp_path, capsys):
+    """Evaluate the cartpole run; render refuses it (no brax system to draw), so its policy is
+    rendered on brax's inverted_pendulum (same observation and action) from an edited copy."""
     full, *_ = runs
     assert evaluate.main([str(full), "episodes=3", "checkpoint=12"]) == 0
     out = capsys.readouterr().out
     assert "checkpoints/12: 3 deterministic episodes, return " in out and " ± " in out
     assert evaluate.main([str(full), "episodes=3", "checkpoint=5"]) == 2
     assert "no checkpoint 5" in capsys.readouterr().err
+    assert render.main([str(full)]) == 2
+    assert "render draws a brax system; env 'cartpole' is pure JAX" in capsys.readouterr().err
+    brax_run = tmp_path / "brax_run"
+    shutil.copytree(full, brax_run)
+    config = (brax_run / "config.yaml").read_text()
+    (brax_run / "config.yaml").write_text(config.replace("name: cartpole\n  backend: jax", "name: inverted_pendulum\n  backend: generalized"))
     page = tmp_path / "policy.html"
-    assert render.main([str(full), f"out={page}"]) == 0
+    assert render.main([str(brax_run), f"out={page}"]) == 0
     parser = Scripts()
     parser.feed(page.read_text())
     importmap = json.loads(next(text for kind, text in parser.scripts if kind == "importmap"))

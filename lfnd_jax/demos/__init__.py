@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from lfnd_jax.config import ENV_NAMES, ConfigError
+from lfnd_jax.config import ENV_NAMES, TEST_ENV_NAMES, ConfigError
 
 DATA_DIR = Path(__file__).parents[1] / "data" / "demos"
 POLICY_DIR = Path(__file__).parents[1] / "data" / "policies"
@@ -225,7 +225,7 @@ def load_demos(
     Pass the env's `obs_size`, `action_size` and episode length to check compatibility too.
     """
     path = Path(name_or_path)
-    if str(name_or_path) in ENV_NAMES and not path.exists():
+    if str(name_or_path) in ENV_NAMES + TEST_ENV_NAMES and not path.exists():
         path = DATA_DIR / f"{name_or_path}.npz"
         if not path.exists():
             raise DemoError(
