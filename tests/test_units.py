@@ -634,6 +634,8 @@ def test_load_demos_no_shipped_set(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no file named 'walker2d' in the cwd
     with pytest.raises(DemoError, match=r"no shipped demonstration set for env 'walker2d'.*demos=PATH"):
         D.load_demos("walker2d")
+    with pytest.raises(DemoError, match=r"no shipped demonstration set for env 'cartpole'.*demos=PATH"):
+        D.load_demos("cartpole")  # the test env ships none
 
 
 def test_load_demos_missing_path(tmp_path):
