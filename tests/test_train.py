@@ -45,9 +45,10 @@ def test_lfnd_learns_from_noisy_demos(lfnd_run, pendulum_env, noisy_demos):
     random_return = random_policy_return(pendulum_env)
     best = metrics["eval"]["eval_return"][:3].max(axis=1)
     assert random_return < 30
-    # Each seed balances the pole for hundreds of steps at some evaluation (random: < 30).
+    # Each seed balances the pole for hundreds of steps at some evaluation. Measured on the
+    # cartpole: 1000 (the episode limit) for 3 of 3 seeds, by evaluation 2, 2 and 7 of 8; random: 4.
     assert (best > 10 * random_return).all(), (best, random_return)
-    assert best.mean() > 400, best
+    assert (best > 500).all() and best.mean() > 900, best
     it = metrics["iteration"]
     # The clean trajectories get the larger mean weights: AUROC 1 at every iteration.
     np.testing.assert_array_equal(it["demo_auroc"], 1.0)
