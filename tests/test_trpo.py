@@ -223,7 +223,7 @@ def test_failed_line_search_keeps_policy_bitwise(synthetic, with_demos):
 
 
 # ----------------------------------------------------------------------------------------------
-# Training: jit(vmap(train_fn)) over 2 seeds, and learning on inverted_pendulum
+# Training: jit(vmap(train_fn)) over 2 seeds, and learning on the cartpole
 # ----------------------------------------------------------------------------------------------
 
 # 4e4 steps = 125 iterations of 320 steps (rounded up to 8 evals x 16 = 128 iterations).
@@ -268,13 +268,14 @@ def test_vmapped_trpo_runs_two_seeds(trpo_runs, method):
 
 
 @pytest.mark.parametrize("method", ["rl", "lfnd"])
-def test_trpo_learns_inverted_pendulum(trpo_runs, random_return, method):
+def test_trpo_learns_cartpole(trpo_runs, random_return, method):
     curves = trpo_runs[method]["eval"]["eval_return"]
     best = curves.max(axis=1)
     assert random_return < 30
-    # Each seed balances the pole for hundreds of steps at some evaluation (random: < 30).
+    # Each seed balances the pole for hundreds of steps at some evaluation. Measured on the
+    # cartpole: 1000 (the episode limit) for 2 of 2 seeds of each method, from evaluation 2 of 8; random: 4.
     assert (best > 10 * random_return).all(), (curves, random_return)
-    assert best.mean() > 400, curves
+    assert (best > 500).all() and best.mean() > 900, curves
     if method == "lfnd":
         # Clean trajectories get the larger mean weights (AUROC 1) at almost every iteration.
         assert trpo_runs[method]["iteration"]["demo_auroc"].mean() > 0.95
