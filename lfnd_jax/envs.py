@@ -1,4 +1,5 @@
-"""Brax environments by name, and the wrappers training and evaluation step them through.
+"""Brax environments (and the pure-JAX test cartpole) by name, and the wrappers training and
+evaluation step them through.
 
 Wrappers act on one (unbatched) environment; callers `jax.vmap` `reset`/`step` over a batch of
 keys/states, so the same env also vmaps over seeds.
