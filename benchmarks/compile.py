@@ -4,8 +4,8 @@
 
 Starts a child process (`child=true`) twice with the same new, empty
 `JAX_COMPILATION_CACHE_DIR` (min compile time 0): `cold` fills it, `warm` reads it. The child
-does what `lfnd_jax.train.run` does before its first progress line, timing each phase from its
-own start (before `import jax`): import, build env + trainer, `lfnd_jax.train.compile_loop`
+does what `lfnd_jax.host_loop.run` does before its first progress line, timing each phase from its
+own start (before `import jax`): import, build env + trainer, `lfnd_jax.host_loop.compile_loop`
 (what `run` calls: `init` run while `iterations` and `evaluate` compile concurrently), then the
 first `iterations` call (one iteration).
 `time_to_first_iteration_s` is that call's end; `process_wall_s` is the parent's clock around
@@ -51,7 +51,7 @@ def child(s: dict) -> dict:
     """The phases of a fresh process up to its first finished iteration, seconds since start."""
     import jax
 
-    from lfnd_jax.train import compile_loop
+    from lfnd_jax.host_loop import compile_loop
 
     marks = {"import_s": time.perf_counter() - _T0}
     trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))

@@ -1,22 +1,39 @@
-"""lfnd_jax: reinforcement learning from noisy demonstrations (LfND, Ning & Huang) in JAX."""
+"""lfnd_jax: reinforcement learning from noisy demonstrations (LfND, Ning & Huang) in JAX.
 
-from lfnd_jax.config import ConfigError, TrainConfig, compose_config
-from lfnd_jax.demos import Demonstrations, load_demos, returns_to_go, save_demos
-from lfnd_jax.envs import make_env
-from lfnd_jax.trainer import TrainState, make_train_fn, make_trainer
-from lfnd_jax.weighting import demo_weights
+The public names below are imported on first use (PEP 562), so `python -m lfnd_jax.train`
+can reject a bad override before jax and brax are loaded.
+"""
 
-__all__ = [
-    "ConfigError",
-    "Demonstrations",
-    "TrainConfig",
-    "TrainState",
-    "compose_config",
-    "demo_weights",
-    "load_demos",
-    "make_env",
-    "make_train_fn",
-    "make_trainer",
-    "returns_to_go",
-    "save_demos",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "ConfigError": "lfnd_jax.config",
+    "TrainConfig": "lfnd_jax.config",
+    "compose_config": "lfnd_jax.config",
+    "Demonstrations": "lfnd_jax.demos",
+    "load_demos": "lfnd_jax.demos",
+    "returns_to_go": "lfnd_jax.demos",
+    "save_demos": "lfnd_jax.demos",
+    "make_env": "lfnd_jax.envs",
+    "TrainState": "lfnd_jax.trainer",
+    "make_train_fn": "lfnd_jax.trainer",
+    "make_trainer": "lfnd_jax.trainer",
+    "demo_weights": "lfnd_jax.weighting",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'lfnd_jax' has no attribute '{name}'")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,362 +1,32 @@
-"""The host loop and CLI: `python -m lfnd_jax.train env=walker2d [method=lfnd] [size=gpu] ...`.
+"""The CLI: `python -m lfnd_jax.train env=walker2d [method=lfnd] [size=gpu] ...`.
 
-The loop runs the two halves of `Trainer.chunk` — `iterations` and `evaluate`, each one XLA
-program compiled once, the demo instances an argument of `iterations` — `num_evals` times, so
-the same key gives the same run as `train_fn`.
-SPS counts training time only (like brax's `training/sps`); evaluation is timed apart. Between
-chunks it prints a progress line and writes the run directory:
-`config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack`,
-`final_policy.msgpack` (a policy file, `lfnd_jax.policy_io`),
-`summary.json` (schedule, timings, eval curve) and `learning_curve.png`.
+Bad overrides are caught here, before jax, brax or MJX are imported (a typo costs a second,
+not the several seconds those imports take); the training itself is `lfnd_jax.host_loop.run`.
 """
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import json
 import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Callable, Optional
 
-import jax
-import numpy as np
-from brax.envs.base import Env
-from flax import serialization
-from omegaconf import OmegaConf
-
-from lfnd_jax import checkpoint, guard, parallel
 from lfnd_jax import config as config_lib
-from lfnd_jax.demos import DemoError, Demonstrations, load_demos
-from lfnd_jax.envs import make_env
-from lfnd_jax.policy_io import save_policy
-from lfnd_jax.trainer import Trainer, TrainState, make_trainer
 
 
-def _fmt_duration(seconds: float) -> str:
-    seconds = int(max(seconds, 0))
-    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+def _exit_code(job: Callable[[], object]) -> int:
+    """Run `job`; 0 if it finishes, 2 on bad input (one line on stderr), 3 on non-finite training."""
+    from lfnd_jax import host_loop
+    from lfnd_jax.demos import DemoError
 
-
-def mean_train_return(m_iter: dict) -> Optional[float]:
-    """The mean return of the training episodes that ended in these iterations (None if none did:
-    long episodes that never terminate, e.g. humanoidstandup's, often end in no chunk)."""
-    returns = m_iter["train_episode_return"]
-    finished = returns[np.isfinite(returns)]
-    return float(finished.mean()) if finished.size else None
-
-
-def train_return_text(m_iter: dict) -> str:
-    """`mean_train_return` for a progress line."""
-    mean = mean_train_return(m_iter)
-    return f"train return {mean:.1f}" if mean is not None else "no training episode ended"
-
-
-def progress_line(trainer: Trainer, eval_index: int, env_steps: int, sps: float, eta: float, m_iter: dict, m_eval: dict) -> str:
-    """One line per evaluation: steps, SPS, eval return, training return, demo weights, ETA."""
-    parts = [
-        f"[eval {eval_index + 1}/{trainer.schedule.num_evals}]",
-        f"steps {env_steps:,}",
-        f"{sps:,.0f} SPS",
-        f"eval return {m_eval['eval_return']:.1f} ± {m_eval['eval_return_std']:.1f}",
-        train_return_text(m_iter),
-    ]
-    if "demo_weight_mean" in m_iter:
-        parts.append(
-            f"w mean {m_iter['demo_weight_mean'][-1]:.3f}, w>0 {m_iter['demo_weight_pos_frac'][-1]:.2f}"
-            + (f", AUROC {m_iter['demo_auroc'][-1]:.2f}" if np.isfinite(m_iter["demo_auroc"][-1]) else "")
-        )
-    parts.append(f"ETA {_fmt_duration(eta)}")
-    return " | ".join(parts)
-
-
-def plot_curve(path: Path, steps: np.ndarray, returns: np.ndarray, stds: np.ndarray, title: str, demos: Optional[Demonstrations]) -> None:
-    """Eval return vs env steps, with the demos' clean / noisy average returns as lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(steps, returns, marker="o", label="eval return")
-    ax.fill_between(steps, returns - stds, returns + stds, alpha=0.2)
-    if demos is not None:
-        ret = demos.returns()
-        noisy = np.zeros(len(ret), bool) if demos.noisy is None else demos.noisy
-        if (~noisy).any():
-            ax.axhline(ret[~noisy].mean(), color="g", ls="--", label="clean demos (mean)")
-        if noisy.any():
-            ax.axhline(ret[noisy].mean(), color="r", ls=":", label="noisy demos (mean)")
-    ax.set_xlabel("env steps")
-    ax.set_ylabel("return")
-    ax.set_title(title)
-    ax.legend(loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def resolve_demos(cfg: config_lib.TrainConfig, env) -> Optional[Demonstrations]:
-    """The demo set a method needs: `cfg.demos` (name or path), else the env's shipped set."""
-    if cfg.method.name not in config_lib.DEMO_METHODS:
-        return None
-    episode_length = cfg.size.episode_length or cfg.env.episode_length
-    return load_demos(cfg.demos or cfg.env.name, env.observation_size, env.action_size, episode_length)
-
-
-def policy_meta(summary: dict, **extra) -> dict:
-    """What a policy file needs to rebuild its network (from a run's summary), plus provenance."""
-    keys = ("env", "backend", "obs_size", "action_size", "method", "algo", "seed", "device")
-    return dict(hidden_sizes=list(summary["schedule"]["policy_hidden_sizes"]), **{k: summary[k] for k in keys}, **extra)
-
-
-class NonFiniteError(RuntimeError):
-    """Training produced a non-finite loss, gradient or parameter; the message says which, when,
-    and which checkpoint is the last good one."""
-
-
-def _chunk_rows(sched: config_lib.Schedule, e: int, m_iter: dict, m_eval: Optional[dict], upto: Optional[int] = None) -> list[dict]:
-    """metrics.csv rows of chunk `e` (eval columns filled on its last row); the first `upto`."""
-    rows = []
-    for i in range(sched.iters_per_eval if upto is None else upto):
-        it = e * sched.iters_per_eval + i + 1
-        row = {"iteration": it, "env_steps": it * sched.env_steps_per_iter}
-        row.update({k: float(v[i]) for k, v in m_iter.items()})
-        if m_eval is not None:
-            last = i == sched.iters_per_eval - 1
-            row.update({k: float(v) if last else "" for k, v in m_eval.items()})
-        rows.append(row)
-    return rows
-
-
-def _tensorboard(run_dir: Path, purge_step: Optional[int]):
-    """A TensorBoard writer on RUN_DIR/tb; `purge_step` hides events a resumed run rewrites."""
-    from tensorboardX import SummaryWriter
-
-    return SummaryWriter(str(run_dir / "tb"), purge_step=purge_step, flush_secs=30)
-
-
-def _log_scalars(writer: Any, rows: list[dict], evaluation: Optional[dict]) -> None:
-    """Each row's metrics (`train/...`, `eval/...`) and the chunk's timing at its env steps."""
-    for row in rows:
-        for k, v in row.items():
-            if k not in ("iteration", "env_steps") and v != "":
-                writer.add_scalar(f"{'eval' if k.startswith('eval_') else 'train'}/{k}", v, row["env_steps"])
-    if evaluation is not None:
-        for k in ("sps", "train_time"):
-            writer.add_scalar(f"time/{k}", evaluation[k], evaluation["env_steps"])
-    writer.flush()
-
-
-def run(
-    cfg: Any,
-    run_dir: Optional[Path] = None,
-    log=print,
-    on_eval: Optional[Callable[[int, TrainState, dict], None]] = None,
-    resume: bool = False,
-    env_wrapper: Optional[Callable[[Env], Env]] = None,
-) -> tuple[TrainState, dict]:
-    """Train with progress output; write the run directory if `run_dir` is given.
-
-    `on_eval(eval_index, state, eval_metrics)` runs on the host after each evaluation (e.g. to
-    keep policy snapshots); `state` is only valid during the call. With a `run_dir`, the whole
-    train state and the loop's records are checkpointed every `cfg.checkpoint_every` chunks;
-    `resume=True` continues the run in `run_dir` from its latest checkpoint, giving the metrics
-    an uninterrupted run gives. `env_wrapper(env) -> env` wraps the env before training (a hook
-    for tests, e.g. fault injection). Raises `NonFiniteError` when the guard trips; the
-    poisoned state is not checkpointed.
-    """
-    cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(cfg))
-    config_lib.schedule(cfg)  # validate before anything is built or compiled
-    if run_dir is not None and not resume and checkpoint.directory(run_dir).is_dir() and any(checkpoint.directory(run_dir).iterdir()):
-        raise config_lib.ConfigError(
-            f"{run_dir} already holds checkpoints: continue that run with resume={run_dir}, or pick another run_dir"
-        )
-    env = make_env(cfg.env.name, cfg.env.backend)
-    if env_wrapper is not None:
-        env = env_wrapper(env)
-    demos = resolve_demos(cfg, env)
-    trainer = make_trainer(cfg, env, demos)
-    sched = trainer.schedule
-    num_devices, devices_note = parallel.resolve_num_devices(cfg.num_devices, sched.num_envs)
-    key = jax.random.key(cfg.seed)
-    shardings = None
-    if num_devices > 1:
-        shardings = parallel.state_shardings(jax.eval_shape(trainer.init, key, trainer.demos), parallel.make_mesh(num_devices))
-    log(
-        f"lfnd_jax: env={cfg.env.name} ({cfg.env.backend}) algo={cfg.algo.name} method={cfg.method.name} "
-        f"seed={cfg.seed} | {size_note} | device {jax.devices()[0].device_kind}, {devices_note} | "
-        f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
-        f"{sched.num_evals} evals"
-        + (f" | demos: {demos.num_trajectories} trajectories, {int(demos.lengths.sum())} instances" if demos else "")
-    )
-    t0 = time.time()
-    progress = {"evals_done": 0, "rows": [], "evals": [], "train_time": 0.0, "eval_time": 0.0}
-    state = mngr = writer = None
-    if run_dir is not None:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        if not resume:
-            tmp = run_dir / "config.yaml.tmp"
-            tmp.write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
-            tmp.replace(run_dir / "config.yaml")
-        if cfg.checkpoint_every or checkpoint.directory(run_dir).is_dir():
-            mngr = checkpoint.manager(run_dir, cfg.keep_checkpoints)
-        latest = None if mngr is None or not resume else mngr.latest_step()
-        if latest is not None:
-            state, progress = checkpoint.restore(mngr, latest, jax.eval_shape(trainer.init, key, trainer.demos))
-            log(f"resumed from {checkpoint.directory(run_dir) / str(latest)} ({progress['evals_done']}/{sched.num_evals} evals done)")
-        elif resume:
-            log(f"no checkpoint in {checkpoint.directory(run_dir)} yet: starting {run_dir} from the beginning")
-        first_step = (progress["evals_done"] * sched.iters_per_eval + 1) * sched.env_steps_per_iter
-        writer = _tensorboard(run_dir, first_step if resume else None)
     try:
-        state, summary = _loop(cfg, trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0, shardings)
-    finally:
-        if mngr is not None:
-            mngr.wait_until_finished()
-            mngr.close()
-        if writer is not None:
-            writer.close()
-    if run_dir is not None:
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-        payload = {"params": state.params, "normalizer": state.normalizer}
-        (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
-        evals = summary["evals"]
-        meta = policy_meta(summary, env_steps=summary["env_steps"], eval_return=evals[-1]["eval_return"])
-        save_policy(run_dir / "final_policy.msgpack", state.params.policy, state.normalizer, meta)
-        plot_curve(
-            run_dir / "learning_curve.png",
-            np.array([r["env_steps"] for r in evals]),
-            np.array([r["eval_return"] for r in evals]),
-            np.array([r["eval_return_std"] for r in evals]),
-            f"{cfg.env.name} · {cfg.method.name} · {cfg.algo.name} · seed {cfg.seed}",
-            demos,
-        )
-        log(f"run directory: {run_dir}")
-    return state, {**summary, "rows": progress["rows"]}
-
-
-def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], shardings: Optional[Any] = None) -> tuple[TrainState, Any, Any]:
-    """(state, iterations, evaluate): the loop's two programs AOT-compiled for the state's shapes,
-    and `init(key, demos)` run when no (restored) `state` is given. `iterations(state)` passes
-    the trainer's demo instances (`Trainer.demos`) as the program's argument. The three compile
-    concurrently, from abstract shapes: XLA compiles in parallel threads, so this takes about the
-    longest of them."""
-    demos = parallel.replicate(trainer.demos, shardings)
-    abstract = jax.eval_shape(trainer.init, key, demos) if state is None else state
-    with ThreadPoolExecutor(2) as pool:
-        iterations_job = pool.submit(lambda: parallel.jit_step(trainer.iterations, shardings, 2).lower(abstract, demos).compile())
-        evaluate_job = pool.submit(lambda: parallel.jit_step(trainer.evaluate, shardings).lower(abstract).compile())
-        state = parallel.place(trainer.init, key, demos, state, shardings)
-        compiled_iterations, evaluate = iterations_job.result(), evaluate_job.result()
-
-    def iterations(state: TrainState) -> tuple[TrainState, dict]:
-        return compiled_iterations(state, demos)
-
-    return state, iterations, evaluate
-
-
-def _loop(
-    cfg: config_lib.TrainConfig,
-    trainer: Trainer,
-    env: Env,
-    run_dir: Optional[Path],
-    log: Callable[[str], None],
-    on_eval: Optional[Callable[[int, TrainState, dict], None]],
-    state: Optional[TrainState],
-    progress: dict,
-    mngr: Optional[checkpoint.ocp.CheckpointManager],
-    writer: Any,
-    key: jax.Array,
-    t0: float,
-    shardings: Optional[Any] = None,
-) -> tuple[TrainState, dict]:
-    """The chunks of `run` from `progress['evals_done']` on; returns the final state and summary.
-
-    `shardings` (from `parallel.state_shardings`) lays the state out over several devices."""
-    sched = trainer.schedule
-    state, iterations, evaluate = compile_loop(trainer, key, state, shardings)
-    log(f"compiled in {time.time() - t0:.1f} s")
-
-    rows, evals = progress["rows"], progress["evals"]
-    if run_dir is not None and rows:
-        _write_csv(run_dir / "metrics.csv", rows)  # drop rows of chunks after the checkpoint
-    for e in range(progress["evals_done"], sched.num_evals):
-        t = time.time()
-        state, m_iter = iterations(state)
-        m_iter = jax.device_get(m_iter)
-        dt = time.time() - t
-        bad = np.flatnonzero(m_iter[guard.METRIC])
-        if bad.size:
-            rows.extend(_chunk_rows(sched, e, m_iter, None, upto=int(bad[0]) + 1))
-            if run_dir is not None:
-                _write_csv(run_dir / "metrics.csv", rows)
-                _log_scalars(writer, rows[-int(bad[0]) - 1 :], None)
-            if mngr is not None:
-                mngr.wait_until_finished()
-            last = None if mngr is None or mngr.latest_step() is None else checkpoint.directory(run_dir) / str(mngr.latest_step())
-            what = guard.describe(m_iter[guard.METRIC][bad[0]], m_iter)
-            raise NonFiniteError(
-                f"non-finite {what} at iteration {e * sched.iters_per_eval + int(bad[0]) + 1}; "
-                f"last good checkpoint: {last or 'none'}"
-            )
-        t = time.time()
-        state, m_eval = evaluate(state)
-        m_eval = jax.device_get(m_eval)
-        progress["eval_time"] += time.time() - t
-        progress["train_time"] += dt
-        train_time, eval_time = progress["train_time"], progress["eval_time"]
-        env_steps = (e + 1) * sched.iters_per_eval * sched.env_steps_per_iter
-        sps = sched.iters_per_eval * sched.env_steps_per_iter / dt
-        eta = (train_time + eval_time) / (e + 1) * (sched.num_evals - e - 1)
-        log(progress_line(trainer, e, env_steps, sps, eta, m_iter, m_eval))
-        chunk_rows = _chunk_rows(sched, e, m_iter, m_eval)
-        rows.extend(chunk_rows)
-        evals.append({"env_steps": env_steps, "sps": sps, "train_time": train_time, **{k: float(v) for k, v in m_eval.items()}})
-        progress["evals_done"] = e + 1
-        if run_dir is not None:
-            _write_csv(run_dir / "metrics.csv", rows)
-            _log_scalars(writer, chunk_rows, evals[-1])
-        if mngr is not None and cfg.checkpoint_every and ((e + 1) % cfg.checkpoint_every == 0 or e + 1 == sched.num_evals):
-            checkpoint.save(mngr, (e + 1) * sched.iters_per_eval, state, progress)
-        if on_eval is not None:
-            on_eval(e, state, evals[-1])
-
-    total_steps = sched.num_iterations * sched.env_steps_per_iter
-    train_time, eval_time = progress["train_time"], progress["eval_time"]
-    log(
-        f"done: {total_steps:,} env steps, {train_time:.1f} s training ({total_steps / train_time:,.0f} SPS), "
-        f"{eval_time:.1f} s evaluating, {time.time() - t0:.1f} s in all"
-    )
-    summary = {
-        "env": cfg.env.name,
-        "backend": cfg.env.backend,
-        "obs_size": env.observation_size,
-        "action_size": env.action_size,
-        "method": cfg.method.name,
-        "algo": cfg.algo.name,
-        "seed": cfg.seed,
-        "device": jax.devices()[0].device_kind,
-        "num_devices": 1 if shardings is None else len(jax.tree.leaves(shardings)[0].mesh.devices.flat),
-        "schedule": dataclasses.asdict(sched),
-        "env_steps": total_steps,
-        "train_seconds": train_time,
-        "eval_seconds": eval_time,
-        "train_sps": total_steps / train_time,
-        "evals": evals,
-    }
-    return state, summary
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        writer.writeheader()
-        writer.writerows(rows)
-    tmp.replace(path)
+        job()
+    except (config_lib.ConfigError, DemoError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except host_loop.NonFiniteError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 3
+    return 0
 
 
 def main(argv: Optional[list] = None) -> int:
@@ -379,16 +49,16 @@ def main(argv: Optional[list] = None) -> int:
                     f"drop: {' '.join(resume[1:] + others)}"
                 )
             run_dir = Path(resume[0].split("=", 1)[1])
-            run(config_lib.load_run_config(run_dir), run_dir, resume=True)
-            return 0
-        if all(a in ("-m", "--multirun") for a in args if a.startswith("-")):  # other flags: Hydra's own
+            cfg = config_lib.load_run_config(run_dir)
+        elif all(a in ("-m", "--multirun") for a in args if a.startswith("-")):  # other flags: Hydra's own
             config_lib.check_overrides([a for a in args if not a.startswith("-")])
-    except (config_lib.ConfigError, DemoError) as err:
+    except config_lib.ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except NonFiniteError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 3
+    from lfnd_jax import host_loop
+
+    if resume:
+        return _exit_code(lambda: host_loop.run(cfg, run_dir, resume=True))
 
     config_lib.register_configs()
     exit_code = {"value": 0}
@@ -396,14 +66,7 @@ def main(argv: Optional[list] = None) -> int:
     @hydra.main(config_path=str(config_lib.CONF_DIR), config_name="config", version_base="1.3")
     def _main(cfg) -> None:
         run_dir = Path(cfg.run_dir) if cfg.run_dir else Path(HydraConfig.get().runtime.output_dir)
-        try:
-            run(cfg, run_dir)
-        except (config_lib.ConfigError, DemoError) as err:
-            print(f"error: {err}", file=sys.stderr)
-            exit_code["value"] = 2
-        except NonFiniteError as err:
-            print(f"error: {err}", file=sys.stderr)
-            exit_code["value"] = 3
+        exit_code["value"] = _exit_code(lambda: host_loop.run(cfg, run_dir))
 
     sys.argv = [sys.argv[0]] + args
     _main()

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 from lfnd_jax import ConfigError, compose_config
-from lfnd_jax.train import run
+from lfnd_jax.host_loop import run
 
 # conftest.PENDULUM, with the shipped inverted_pendulum set (obs 4, action 1, as the cartpole's)
 # for the default method, lfnd: the cartpole ships no set.

@@ -74,7 +74,7 @@ def test_bad_input_is_one_clear_line(tmp_path, args, message):
 def test_train_return_text_says_when_no_episode_ended():
     import numpy as np
 
-    from lfnd_jax.train import train_return_text
+    from lfnd_jax.host_loop import train_return_text
 
     assert train_return_text({"train_episode_return": np.array([np.nan, 10.0, 20.0])}) == "train return 15.0"
     assert train_return_text({"train_episode_return": np.array([np.nan, np.nan])}) == "no training episode ended"

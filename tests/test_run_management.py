@@ -17,7 +17,8 @@ from conftest import PENDULUM, SHIPPED_DEMOS
 from faults import NaNRewardWrapper
 
 from lfnd_jax import checkpoint, compose_config, evaluate, render
-from lfnd_jax import train as train_lib
+from lfnd_jax import host_loop
+from lfnd_jax import train as cli
 from lfnd_jax.config import ConfigError, load_run_config
 from lfnd_jax.trainer import TrainState
 
@@ -43,12 +44,12 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
     cfg = compose_config(OVERRIDES)
     full, cut = root / "full", root / "cut"
-    train_lib.run(cfg, full, log=lambda line: None)
+    host_loop.run(cfg, full, log=lambda line: None)
     with pytest.raises(Interrupt):
-        train_lib.run(cfg, cut, log=lambda line: None, on_eval=stop_after(2))
+        host_loop.run(cfg, cut, log=lambda line: None, on_eval=stop_after(2))
     steps_at_interrupt = checkpoint.manager(cut).all_steps()
     lines = []
-    train_lib.run(load_run_config(cut), cut, log=lines.append, resume=True)
+    host_loop.run(load_run_config(cut), cut, log=lines.append, resume=True)
     return full, cut, steps_at_interrupt, lines
 
 
@@ -97,7 +98,7 @@ def test_tensorboard_scalars(runs):
 def test_fresh_run_refuses_a_directory_with_checkpoints(runs):
     full, *_ = runs
     with pytest.raises(ConfigError, match="already holds checkpoints: continue that run with resume="):
-        train_lib.run(compose_config(OVERRIDES), full)
+        host_loop.run(compose_config(OVERRIDES), full)
 
 
 def test_resume_refuses_an_incompatible_checkpoint(runs, tmp_path):
@@ -107,26 +108,26 @@ def test_resume_refuses_an_incompatible_checkpoint(runs, tmp_path):
     config = (edited / "config.yaml").read_text()
     (edited / "config.yaml").write_text(config.replace("policy_hidden_sizes:\n  - 32\n  - 32", "policy_hidden_sizes:\n  - 16\n  - 16"))
     with pytest.raises(ConfigError, match="does not match this run's config"):
-        train_lib.run(load_run_config(edited), edited, resume=True)
+        host_loop.run(load_run_config(edited), edited, resume=True)
 
 
 def test_nan_reward_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch, capsys):
     """NaN reward at iteration 7 (chunk 2): the run stops saying so and checkpoint 4 stays
     loadable; resuming it through the CLI hits the same NaN and exits 3 with the same line."""
-    make_env = train_lib.make_env
+    make_env = host_loop.make_env
     # 20 rollout steps per env per iteration (size=tiny): step 121 falls in iteration 7.
     inject = lambda env: NaNRewardWrapper(env, at=121)
     message = f"non-finite loss_total at iteration 7; last good checkpoint: {tmp_path / 'checkpoints' / '4'}"
-    with pytest.raises(train_lib.NonFiniteError) as err:
-        train_lib.run(compose_config(OVERRIDES), tmp_path, log=lambda line: None, env_wrapper=inject)
+    with pytest.raises(host_loop.NonFiniteError) as err:
+        host_loop.run(compose_config(OVERRIDES), tmp_path, log=lambda line: None, env_wrapper=inject)
     assert str(err.value) == message
     assert checkpoint.manager(tmp_path).all_steps() == [4]
     policy, _, _, source = evaluate.load_run_policy(tmp_path)  # no final policy: the latest checkpoint
     assert source.endswith("checkpoints/4")
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(policy.params))
 
-    monkeypatch.setattr(train_lib, "make_env", lambda *a, **k: inject(make_env(*a, **k)))
-    assert train_lib.main([f"resume={tmp_path}"]) == 3
+    monkeypatch.setattr(host_loop, "make_env", lambda *a, **k: inject(make_env(*a, **k)))
+    assert cli.main([f"resume={tmp_path}"]) == 3
     assert capsys.readouterr().err == f"error: {message}\n"
     assert checkpoint.manager(tmp_path).all_steps() == [4]
 

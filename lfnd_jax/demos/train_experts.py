@@ -35,7 +35,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.envs import make_env
 from lfnd_jax.policy_io import save_policy
-from lfnd_jax.train import mean_train_return, plot_curve, policy_meta, train_return_text
+from lfnd_jax.host_loop import mean_train_return, plot_curve, policy_meta, train_return_text
 from lfnd_jax.trainer import make_trainer
 
 
