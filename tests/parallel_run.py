@@ -6,13 +6,13 @@ import sys
 
 import jax
 import numpy as np
+from conftest import SHIPPED_DEMOS
+from conftest import PENDULUM as CARTPOLE
 
 from lfnd_jax import ConfigError, compose_config
 from lfnd_jax.host_loop import run
 
-# conftest.PENDULUM, with the shipped inverted_pendulum set (obs 4, action 1, as the cartpole's)
-# for the default method, lfnd: the cartpole ships no set.
-PENDULUM = ["env=cartpole", "size=tiny", "demos=inverted_pendulum"]
+PENDULUM = CARTPOLE + [SHIPPED_DEMOS]  # the default method, lfnd, needs a set: the cartpole ships none
 SHORT = ["num_timesteps=1280", "size.num_evals=2", "checkpoint_every=0"]  # 4 iterations of 320 steps
 
 
