@@ -118,6 +118,7 @@ class TrainConfig:
     checkpoint_every: int = 1  # save the whole train state every N evaluation chunks; 0: never
     keep_checkpoints: int = 2  # how many of the latest checkpoints to keep
     num_devices: Optional[int] = None  # local devices to shard the envs over; None: all that divide num_envs
+    distributed: bool = False  # one process per host: jax.distributed.initialize() first (parallel.initialize_distributed)
 
 
 @dataclass(frozen=True)
@@ -322,7 +323,8 @@ def check_overrides(overrides: list) -> TrainConfig:
     """Compose and validate CLI overrides as Hydra will, raising `ConfigError` with one line.
 
     Group choices are checked against `conf/`; sweep (`-m`) values of other keys and `hydra.*`
-    overrides are left to Hydra. Returns the size-resolved config of the non-sweep overrides.
+    overrides are left to Hydra. Returns the size-resolved config of the non-sweep overrides; with
+    `distributed=true`, the unresolved one (the schedule is checked once the processes connect).
     """
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
@@ -347,6 +349,9 @@ def check_overrides(overrides: list) -> TrainConfig:
         cfg = to_train_config(compose_config(plain))
     except (HydraException, OmegaConfBaseException) as err:
         raise ConfigError(_omegaconf_message(err)) from None
+    if cfg.distributed:  # size=auto asks jax for the backend, which must wait for the processes to connect
+        validate(cfg)
+        return cfg
     cfg, _ = resolve_size(cfg)
     schedule(cfg)
     return cfg

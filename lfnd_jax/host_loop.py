@@ -166,9 +166,23 @@ def run(
     an uninterrupted run gives. `env_wrapper(env) -> env` wraps the env before training (a hook
     for tests, e.g. fault injection). Raises `NonFiniteError` when the guard trips; the
     poisoned state is not checkpointed.
+
+    With `cfg.distributed`, every process calls `run` alike (`parallel.initialize_distributed`
+    connects them first); process 0 logs and writes `run_dir`, the others neither. Checkpoints
+    of such a run are not implemented yet: it needs `checkpoint_every=0` when given a `run_dir`.
     """
-    cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(cfg))
+    cfg = config_lib.to_train_config(cfg)
+    processes_note = parallel.initialize_distributed() if cfg.distributed else None
+    cfg, size_note = config_lib.resolve_size(cfg)
     config_lib.schedule(cfg)  # validate before anything is built or compiled
+    if jax.process_count() > 1:
+        if run_dir is not None and (cfg.checkpoint_every or resume):
+            raise config_lib.ConfigError(
+                f"a run of {jax.process_count()} processes cannot checkpoint or resume yet (its envs are split "
+                "over the processes): pass checkpoint_every=0"
+            )
+        if jax.process_index() != 0:
+            run_dir, log = None, lambda line: None
     if run_dir is not None and not resume and checkpoint.directory(run_dir).is_dir() and any(checkpoint.directory(run_dir).iterdir()):
         raise config_lib.ConfigError(
             f"{run_dir} already holds checkpoints: continue that run with resume={run_dir}, or pick another run_dir"
@@ -187,7 +201,8 @@ def run(
     log(
         f"lfnd_jax: env={cfg.env.name} ({cfg.env.backend}) algo={cfg.algo.name} method={cfg.method.name} "
         f"seed={cfg.seed} | {size_note} | device {jax.devices()[0].device_kind}, {devices_note} | "
-        f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
+        + (f"{processes_note} | " if processes_note else "")
+        + f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
         f"{sched.num_evals} evals"
         + (f" | demos: {demos.num_trajectories} trajectories, {int(demos.lengths.sum())} instances" if demos else "")
     )

@@ -10,12 +10,19 @@ CPU devices): each device steps its own envs, then the rollout is all-gathered o
 iteration (5 all-gathers, no all-reduce) and GAE, statistics and the whole update run
 replicated on every device. So the simulator scales with devices and the update does not; a
 `shard_map` update with per-device minibatches and `pmean`-ed gradients would, at the price of
-results that differ from one device's. Multi-host: see README ("Several devices").
+results that differ from one device's.
+
+Several processes (one per host, `distributed=true`): `initialize_distributed` connects them
+before jax touches a device, the mesh then spans every process's devices, each process steps
+its share of the envs, and the replicated metrics are read on each; only process 0 writes
+files (`host_loop.run`). Tested with 2 CPU processes on one machine (`tests/test_parallel.py`).
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable, Optional
+
+import os
 
 import jax
 import numpy as np
@@ -26,12 +33,44 @@ from lfnd_jax.config import ConfigError
 AXIS = "data"
 
 
-def resolve_num_devices(requested: Optional[int], num_envs: int, available: Optional[int] = None) -> tuple[int, str]:
-    """How many local devices to shard `num_envs` envs over, and a sentence saying why.
+def initialize_distributed() -> str:
+    """Connect this process to the others of a multi-process run (`jax.distributed.initialize`),
+    once, before any jax computation; returns a sentence for the start-up line.
 
-    `requested=None`: all local devices if they divide num_envs, else 1. An explicit count must
-    be at most the local devices and divide num_envs (`ConfigError` otherwise).
+    On SLURM, Open MPI and the other clusters jax detects, nothing needs to be set. Elsewhere each
+    process gets `JAX_COORDINATOR_ADDRESS` (host:port of process 0), `JAX_NUM_PROCESSES` and its
+    `JAX_PROCESS_ID`. On CPU the processes' collectives run over gloo.
     """
+    if not jax.distributed.is_initialized():
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")
+        counts = {name: os.environ.get(name) for name in ("JAX_NUM_PROCESSES", "JAX_PROCESS_ID")}
+        try:
+            counts = {name: None if v is None else int(v) for name, v in counts.items()}
+            jax.distributed.initialize(num_processes=counts["JAX_NUM_PROCESSES"], process_id=counts["JAX_PROCESS_ID"])
+        except Exception as err:  # ValueError (no cluster found, bad numbers), RuntimeError (too late, unreachable)
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise ConfigError(
+                "distributed=true could not connect the processes: set JAX_COORDINATOR_ADDRESS (host:port of "
+                f"process 0), JAX_NUM_PROCESSES and JAX_PROCESS_ID, or launch on a cluster jax detects ({first})"
+            ) from None
+    return f"process {jax.process_index()} of {jax.process_count()}, {jax.local_device_count()} local of {jax.device_count()} devices"
+
+
+def resolve_num_devices(requested: Optional[int], num_envs: int, available: Optional[int] = None) -> tuple[int, str]:
+    """How many devices to shard `num_envs` envs over, and a sentence saying why.
+
+    `requested=None`: all devices if they divide num_envs, else 1. An explicit count must be at
+    most the devices and divide num_envs (`ConfigError` otherwise). With several processes the
+    mesh must hold every process's devices, so it is all of them or a `ConfigError`.
+    """
+    if jax.process_count() > 1:
+        total = jax.device_count()
+        if requested not in (None, total) or num_envs % total:
+            raise ConfigError(
+                f"a run of {jax.process_count()} processes shards size.num_envs={num_envs} over all {total} devices: "
+                f"num_devices must be null or {total}, and {total} must divide size.num_envs"
+            )
+        return total, f"{total} devices of {jax.process_count()} processes"
     available = jax.local_device_count() if available is None else available
     if requested is None:
         if available > 1 and num_envs % available == 0:
@@ -49,8 +88,8 @@ def resolve_num_devices(requested: Optional[int], num_envs: int, available: Opti
 
 
 def make_mesh(num_devices: int) -> Mesh:
-    """A 1-D mesh of axis `data` over the first `num_devices` local devices."""
-    return Mesh(np.array(jax.local_devices()[:num_devices]), (AXIS,))
+    """A 1-D mesh of axis `data` over the first `num_devices` devices (all processes' devices)."""
+    return Mesh(np.array(jax.devices()[:num_devices]), (AXIS,))
 
 
 def state_shardings(state: Any, mesh: Mesh) -> Any:

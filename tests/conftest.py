@@ -24,12 +24,6 @@ from lfnd_jax.algos.ppo import Batch, DemoBatch  # noqa: E402
 from lfnd_jax.demos import collect  # noqa: E402
 from lfnd_jax.networks import make_networks  # noqa: E402
 
-# The pure-JAX cartpole (brax inverted_pendulum's interface) traces and compiles a training
-# program ~3x faster than brax's pendulum on its `generalized` backend on a 2-core CPU.
-PENDULUM = ["env=cartpole", "size=tiny"]
-# For runs of the default method (lfnd) without a set of their own: the cartpole ships none, and
-# the shipped inverted_pendulum set has its sizes (obs 4, action 1, 1000 steps).
-SHIPPED_DEMOS = "demos=inverted_pendulum"
 # A smooth linear controller, tanh(K . [angle, angular vel, cart pos, cart vel] + noise), that
 # balances the cartpole for the full 1000 steps (K found by a grid search, 16 of 16 noisy
 # episodes; brax's inverted pendulum, damped, was balanced by [5, 0.5, 0.3, 0.3], which holds

@@ -6,8 +6,8 @@ import sys
 
 import jax
 import numpy as np
-from conftest import SHIPPED_DEMOS
-from conftest import PENDULUM as CARTPOLE
+from overrides import SHIPPED_DEMOS
+from overrides import PENDULUM as CARTPOLE
 
 from lfnd_jax import ConfigError, compose_config
 from lfnd_jax.host_loop import run

@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
-from conftest import PENDULUM, compiles_of_two_iterations
+from conftest import compiles_of_two_iterations
+from overrides import PENDULUM
 
 from experiments.sweep import program, resolved
 from lfnd_jax import compose_config, losses, make_train_fn, make_trainer, pofd

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import PENDULUM
+from overrides import PENDULUM
 
 from lfnd_jax import save_demos
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PENDULUM
+from overrides import PENDULUM
 
 ROOT = Path(__file__).resolve().parents[1]
 P = PENDULUM
@@ -55,6 +55,11 @@ CASES = [
         "{tmp}/obs3.npz: field 'observations': expected obs size 4 (the env's), found 3",
     ),
     (P + ["run_dir={tmp}/used"], "{tmp}/used already holds checkpoints: continue that run with resume={tmp}/used"),
+    (
+        P + ["distributed=true", "checkpoint_every=0"],
+        "distributed=true could not connect the processes: set JAX_COORDINATOR_ADDRESS (host:port of process 0), "
+        "JAX_NUM_PROCESSES and JAX_PROCESS_ID, or launch on a cluster jax detects",
+    ),
     (["resume=/nonexistent/run"], "run directory /nonexistent/run does not exist"),
     (["resume={tmp}/empty"], "{tmp}/empty is not a run directory: it has no config.yaml"),
     (["resume={tmp}/garbage"], "{tmp}/garbage/config.yaml is not a lfnd_jax run config (unknown config key 'bogus'"),
@@ -81,6 +86,8 @@ def outcomes(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bad")
     bad_files(tmp)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for name in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID"):  # distributed=true finds no process 0
+        env.pop(name, None)
 
     def cli(args):
         args = [a.replace("{tmp}", str(tmp)) for a in args]

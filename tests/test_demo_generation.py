@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PENDULUM
+from overrides import PENDULUM
 
 from lfnd_jax import load_demos
 from lfnd_jax.config import ENV_NAMES

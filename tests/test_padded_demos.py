@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
-from conftest import PENDULUM, count_compiles, trpo_hyper
+from conftest import count_compiles, trpo_hyper
+from overrides import PENDULUM
 
 from lfnd_jax import Demonstrations, compose_config, losses, make_train_fn, make_trainer
 from lfnd_jax import demos as D

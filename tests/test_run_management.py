@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import PENDULUM, SHIPPED_DEMOS
+from overrides import PENDULUM, SHIPPED_DEMOS
 from faults import NaNRewardWrapper
 
 from lfnd_jax import checkpoint, compose_config, evaluate, render

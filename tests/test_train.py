@@ -4,7 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import PENDULUM, compiles_of_two_iterations
+from conftest import compiles_of_two_iterations
+from overrides import PENDULUM
 
 from lfnd_jax import Demonstrations, compose_config, make_train_fn, make_trainer
 from lfnd_jax.demos import collect

@@ -15,7 +15,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import ACT, OBS, PENDULUM, compiles_of_two_iterations, trpo_hyper
+from conftest import ACT, OBS, compiles_of_two_iterations, trpo_hyper
+from overrides import PENDULUM
 from jax.flatten_util import ravel_pytree
 
 from lfnd_jax import compose_config, make_train_fn, make_trainer

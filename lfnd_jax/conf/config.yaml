@@ -15,7 +15,8 @@ demos: null           # a shipped set's name or a .npz path; null: the env's shi
 run_dir: null         # null: Hydra's run directory below
 checkpoint_every: 1   # save the whole train state every N evaluation chunks (RUN_DIR/checkpoints); 0: never
 keep_checkpoints: 2   # keep the latest N checkpoints
-num_devices: null      # local devices to shard the env batch over; null: all of them if they divide size.num_envs, else 1
+num_devices: null     # devices to shard the env batch over; null: all of them if they divide size.num_envs, else 1
+distributed: false    # one process per host (README, "Several devices"): all hosts' devices form one mesh
 
 hydra:
   run:
