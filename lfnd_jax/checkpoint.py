@@ -18,7 +18,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from lfnd_jax.config import ConfigError
+from lfnd_jax.config import ConfigError, first_line
 
 STATE, HOST = "state", "host"
 
@@ -54,9 +54,8 @@ def restore(mngr: ocp.CheckpointManager, step: int, like: Any) -> tuple[Any, dic
     try:
         restored = mngr.restore(step, args=args)
     except Exception as err:  # orbax raises ValueError/KeyError/... on a structure or shape mismatch
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise ConfigError(
-            f"checkpoint {mngr.directory / str(step)} does not match this run's config ({type(err).__name__}: {first})"
+            f"checkpoint {mngr.directory / str(step)} does not match this run's config ({type(err).__name__}: {first_line(err)})"
         ) from None
     fill = lambda x, saved: np.zeros(x.shape, x.dtype) if saved is None else saved
     state = jax.tree.map(fill, like, restored[STATE])

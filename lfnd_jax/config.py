@@ -33,6 +33,13 @@ class ConfigError(ValueError):
     """A user-facing configuration problem; the CLI prints its message without a traceback."""
 
 
+def first_line(err: BaseException) -> str:
+    """The first line of an exception's message (its type's name if it has none), for quoting a
+    library's error inside a one-line `ConfigError`."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
 @dataclass
 class EnvConfig:
     """The environment and its per-env PPO hyperparameters (`conf/env/*.yaml`)."""

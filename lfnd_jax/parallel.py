@@ -20,15 +20,14 @@ files (`host_loop.run`). Tested with 2 CPU processes on one machine (`tests/test
 
 from __future__ import annotations
 
-from typing import Any, Callable, Optional
-
 import os
+from typing import Any, Callable, Optional
 
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from lfnd_jax.config import ConfigError
+from lfnd_jax.config import ConfigError, first_line
 
 AXIS = "data"
 
@@ -48,10 +47,9 @@ def initialize_distributed() -> str:
             counts = {name: None if v is None else int(v) for name, v in counts.items()}
             jax.distributed.initialize(num_processes=counts["JAX_NUM_PROCESSES"], process_id=counts["JAX_PROCESS_ID"])
         except Exception as err:  # ValueError (no cluster found, bad numbers), RuntimeError (too late, unreachable)
-            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise ConfigError(
                 "distributed=true could not connect the processes: set JAX_COORDINATOR_ADDRESS (host:port of "
-                f"process 0), JAX_NUM_PROCESSES and JAX_PROCESS_ID, or launch on a cluster jax detects ({first})"
+                f"process 0), JAX_NUM_PROCESSES and JAX_PROCESS_ID, or launch on a cluster jax detects ({first_line(err)})"
             ) from None
     return f"process {jax.process_index()} of {jax.process_count()}, {jax.local_device_count()} local of {jax.device_count()} devices"
 

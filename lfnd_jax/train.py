@@ -13,6 +13,12 @@ from typing import Callable, Optional
 from lfnd_jax import config as config_lib
 
 
+def _error(err: Exception, code: int) -> int:
+    """Report `err` as one line on stderr; returns the exit code."""
+    print(f"error: {err}", file=sys.stderr)
+    return code
+
+
 def _exit_code(job: Callable[[], object]) -> int:
     """Run `job`; 0 if it finishes, 2 on bad input (one line on stderr), 3 on non-finite training."""
     from lfnd_jax import host_loop
@@ -21,11 +27,9 @@ def _exit_code(job: Callable[[], object]) -> int:
     try:
         job()
     except (config_lib.ConfigError, DemoError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return _error(err, 2)
     except host_loop.NonFiniteError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 3
+        return _error(err, 3)
     return 0
 
 
@@ -53,8 +57,7 @@ def main(argv: Optional[list] = None) -> int:
         elif all(a in ("-m", "--multirun") for a in args if a.startswith("-")):  # other flags: Hydra's own
             config_lib.check_overrides([a for a in args if not a.startswith("-")])
     except config_lib.ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return _error(err, 2)
     from lfnd_jax import host_loop
 
     if resume:

@@ -17,11 +17,17 @@ from lfnd_jax.parallel import resolve_num_devices
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def cpu_subprocess_env(**extra: str) -> dict:
+    """This process's environment for a CPU-only script that imports lfnd_jax from ROOT, plus `extra`."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p))
+    env.pop("XLA_FLAGS", None)
+    return {**env, **extra}
+
+
 @pytest.fixture(scope="module")
 def two_device_runs():
     """tests/parallel_run.py in a process that sees 2 CPU devices."""
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu",
-               PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p))
+    env = cpu_subprocess_env(XLA_FLAGS="--xla_force_host_platform_device_count=2")
     proc = subprocess.run([sys.executable, str(ROOT / "tests" / "parallel_run.py")], env=env, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-4000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -37,9 +43,7 @@ def two_process_runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("two_processes")
     procs = []
     for pid in (0, 1):
-        env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COORDINATOR_ADDRESS=f"localhost:{port}", JAX_NUM_PROCESSES="2",
-                   JAX_PROCESS_ID=str(pid), PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p))
-        env.pop("XLA_FLAGS", None)
+        env = cpu_subprocess_env(JAX_COORDINATOR_ADDRESS=f"localhost:{port}", JAX_NUM_PROCESSES="2", JAX_PROCESS_ID=str(pid))
         cmd = [sys.executable, str(ROOT / "tests" / "multiprocess_run.py"), str(tmp / f"run{pid}")]
         procs.append(subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     outs = [p.communicate(timeout=900) for p in procs]
