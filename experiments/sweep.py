@@ -140,8 +140,9 @@ def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, 
 
 
 def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.Schedule]:
-    """The size-resolved config of `overrides` and its schedule (validated)."""
-    train_cfg = config_lib.resolve_size(config_lib.to_train_config(config_lib.compose_config(overrides)))[0]
+    """The size-resolved config of `overrides` and its schedule (validated: `ConfigError` with one
+    line naming the option, as the trainer's CLI gives)."""
+    train_cfg = config_lib.check_overrides(overrides)
     return train_cfg, config_lib.schedule(train_cfg)
 
 

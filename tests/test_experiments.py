@@ -7,6 +7,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
+import pytest
 
 from experiments.noise_identification import instance_groups
 from experiments.noise_identification import main as noise_id_main
@@ -47,6 +48,24 @@ def test_summarize_tables_final_max_and_curve_mean(tmp_path):
 def test_summarize_without_runs_is_one_clear_error(tmp_path):
     out = subprocess.run([sys.executable, "-m", "experiments.summarize", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["env=bogus"], "error: unknown env 'bogus'; valid: cartpole, halfcheetah,"),
+        (["env=cartpole", "--", "foo=1"], "error: unknown config key 'foo'"),
+        (["env=cartpole", "--", "size=tiny", "size.num_envs=5"], "error: size.num_envs (5) must divide"),
+        (["stdy=table"], "error: unknown option 'stdy=table'; valid: study, variants,"),
+    ],
+)
+def test_sweep_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
+    """The sweep checks its own options and the trainer's overrides before building anything,
+    and reports the first bad one as the trainer's CLI does (not Hydra's traceback)."""
+    assert sweep_main([f"out={tmp_path}", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(message), err
+    assert not any(tmp_path.iterdir())
 
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
