@@ -7,6 +7,10 @@ saved too), and `host`, a JSON document with what the host loop has accumulated 
 evaluations, timers) so a resumed run continues `metrics.csv` and `summary.json`. Orbax writes
 each checkpoint to a temporary directory and renames it when complete, so a killed process
 leaves the previous checkpoints intact; only the latest `keep` are kept.
+
+A run of several processes (`distributed=true`) checkpoints too: every process calls `save`
+and `restore` alike, the env shards are gathered so each process holds the whole state, and
+orbax writes it once, from process 0, into a run directory all processes must share.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from typing import Any, Optional
 import jax
 import numpy as np
 import orbax.checkpoint as ocp
+from jax.experimental import multihost_utils
 
 from lfnd_jax.config import ConfigError, first_line
 
@@ -35,8 +40,11 @@ def manager(run_dir: Path, keep: int = 2, create: bool = True) -> ocp.Checkpoint
 
 
 def _to_host(state: Any) -> Any:
-    """Copy every leaf to a NumPy array (the next chunk donates the device buffers); orbax cannot
-    store zero-size arrays (e.g. MJX's empty contact fields), so those become `None`."""
+    """Copy every leaf to a NumPy array (the next chunk donates the device buffers), gathered
+    from all processes in a multi-process run (a collective: every process must call it); orbax
+    cannot store zero-size arrays (e.g. MJX's empty contact fields), so those become `None`."""
+    if jax.process_count() > 1:
+        state = multihost_utils.process_allgather(state, tiled=True)
     return jax.tree.map(lambda x: np.array(x) if np.size(x) else None, state)
 
 
@@ -47,8 +55,9 @@ def save(mngr: ocp.CheckpointManager, step: int, state: Any, host: dict) -> None
 
 
 def restore(mngr: ocp.CheckpointManager, step: int, like: Any) -> tuple[Any, dict]:
-    """Checkpoint `step` as a pytree shaped like `like` (e.g. `jax.eval_shape(trainer.init, key)`)
-    on the default device, and its host record. Raises `ConfigError` if the shapes disagree."""
+    """Checkpoint `step` as a pytree of NumPy arrays shaped like `like` (e.g.
+    `jax.eval_shape(trainer.init, key)`; `parallel.place` puts it on the devices), and its host
+    record. Raises `ConfigError` if the shapes disagree."""
     target = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype) if np.prod(x.shape) else None, like)
     args = ocp.args.Composite(**{STATE: ocp.args.StandardRestore(target), HOST: ocp.args.JsonRestore()})
     try:
@@ -65,7 +74,7 @@ def restore(mngr: ocp.CheckpointManager, step: int, like: Any) -> tuple[Any, dic
                 f"checkpoint {mngr.directory / str(step)} does not match this run's config "
                 f"(a leaf is {np.asarray(saved).dtype}{list(np.shape(saved))}, the run needs {ref.dtype}{list(ref.shape)})"
             )
-    return jax.device_put(state), restored[HOST]
+    return state, restored[HOST]
 
 
 def restore_raw(run_dir: Path, step: Optional[int] = None) -> tuple[int, dict]:

@@ -24,6 +24,7 @@ import jax
 import numpy as np
 from brax.envs.base import Env
 from flax import serialization
+from jax.experimental import multihost_utils
 from omegaconf import OmegaConf
 
 from lfnd_jax import checkpoint, guard, parallel
@@ -168,21 +169,18 @@ def run(
     poisoned state is not checkpointed.
 
     With `cfg.distributed`, every process calls `run` alike (`parallel.initialize_distributed`
-    connects them first); process 0 logs and writes `run_dir`, the others neither. Checkpoints
-    of such a run are not implemented yet: it needs `checkpoint_every=0` when given a `run_dir`.
+    connects them first) with the same `run_dir`, on a filesystem they all share: process 0 logs
+    and writes the run's files; the checkpoints are of the whole run (every process's envs), and
+    every process saves and restores them (`checkpoint`).
     """
     cfg = config_lib.to_train_config(cfg)
     processes_note = parallel.initialize_distributed() if cfg.distributed else None
     cfg, size_note = config_lib.resolve_size(cfg)
     config_lib.schedule(cfg)  # validate before anything is built or compiled
-    if jax.process_count() > 1:
-        if run_dir is not None and (cfg.checkpoint_every or resume):
-            raise config_lib.ConfigError(
-                f"a run of {jax.process_count()} processes cannot checkpoint or resume yet (its envs are split "
-                "over the processes): pass checkpoint_every=0"
-            )
-        if jax.process_index() != 0:
-            run_dir, log = None, lambda line: None
+    primary = jax.process_index() == 0
+    files_dir = run_dir if primary else None  # process 0 writes the files; the checkpoints are everyone's
+    if not primary:
+        log = lambda line: None
     if run_dir is not None and not resume and checkpoint.directory(run_dir).is_dir() and any(checkpoint.directory(run_dir).iterdir()):
         raise config_lib.ConfigError(
             f"{run_dir} already holds checkpoints: continue that run with resume={run_dir}, or pick another run_dir"
@@ -210,30 +208,33 @@ def run(
     progress = {"evals_done": 0, "rows": [], "evals": [], "train_time": 0.0, "eval_time": 0.0}
     state = mngr = writer = None
     if run_dir is not None:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        if not resume:
+        if primary:
+            run_dir.mkdir(parents=True, exist_ok=True)
+        if primary and not resume:
             tmp = run_dir / "config.yaml.tmp"
             tmp.write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
             tmp.replace(run_dir / "config.yaml")
         if cfg.checkpoint_every or checkpoint.directory(run_dir).is_dir():
             mngr = checkpoint.manager(run_dir, cfg.keep_checkpoints)
         latest = None if mngr is None or not resume else mngr.latest_step()
+        if jax.process_count() > 1:
+            _check_shared(run_dir, latest)
         if latest is not None:
             state, progress = checkpoint.restore(mngr, latest, jax.eval_shape(trainer.init, key, trainer.demos))
             log(f"resumed from {checkpoint.directory(run_dir) / str(latest)} ({progress['evals_done']}/{sched.num_evals} evals done)")
         elif resume:
             log(f"no checkpoint in {checkpoint.directory(run_dir)} yet: starting {run_dir} from the beginning")
         first_step = (progress["evals_done"] * sched.iters_per_eval + 1) * sched.env_steps_per_iter
-        writer = _tensorboard(run_dir, first_step if resume else None)
+        writer = _tensorboard(run_dir, first_step if resume else None) if primary else None
     try:
-        state, summary = _loop(cfg, trainer, env, run_dir, log, on_eval, state, progress, mngr, writer, key, t0, shardings)
+        state, summary = _loop(cfg, trainer, env, files_dir, log, on_eval, state, progress, mngr, writer, key, t0, shardings)
     finally:
         if mngr is not None:
             mngr.wait_until_finished()
             mngr.close()
         if writer is not None:
             writer.close()
-    if run_dir is not None:
+    if files_dir is not None:
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
         payload = {"params": state.params, "normalizer": state.normalizer}
         (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
@@ -252,6 +253,18 @@ def run(
     return state, {**summary, "rows": progress["rows"]}
 
 
+def _check_shared(run_dir: Path, latest: Optional[int]) -> None:
+    """`ConfigError` unless every process of the run found the same latest checkpoint (a
+    collective): one that did not is looking at another copy of `run_dir`, not a shared one."""
+    seen = multihost_utils.process_allgather(np.int32(-1 if latest is None else latest)).tolist()
+    if len(set(seen)) > 1:
+        found = ", ".join(f"process {i}: {'none' if step < 0 else step}" for i, step in enumerate(seen))
+        raise config_lib.ConfigError(
+            f"the processes see different checkpoints in {checkpoint.directory(run_dir)} ({found}): "
+            "run_dir must be on a filesystem every process shares"
+        )
+
+
 def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], shardings: Optional[Any] = None) -> tuple[TrainState, Any, Any]:
     """(state, iterations, evaluate): the loop's two programs AOT-compiled for the state's shapes,
     and `init(key, demos)` run when no (restored) `state` is given. `iterations(state)` passes
@@ -259,7 +272,7 @@ def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], 
     concurrently, from abstract shapes: XLA compiles in parallel threads, so this takes about the
     longest of them."""
     demos = parallel.replicate(trainer.demos, shardings)
-    abstract = jax.eval_shape(trainer.init, key, demos) if state is None else state
+    abstract = jax.eval_shape(trainer.init, key, demos) if state is None else jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state)
     with ThreadPoolExecutor(2) as pool:
         iterations_job = pool.submit(lambda: parallel.jit_step(trainer.iterations, shardings, 2).lower(abstract, demos).compile())
         evaluate_job = pool.submit(lambda: parallel.jit_step(trainer.evaluate, shardings).lower(abstract).compile())
@@ -310,7 +323,7 @@ def _loop(
                 _log_scalars(writer, rows[-int(bad[0]) - 1 :], None)
             if mngr is not None:
                 mngr.wait_until_finished()
-            last = None if mngr is None or mngr.latest_step() is None else checkpoint.directory(run_dir) / str(mngr.latest_step())
+            last = None if mngr is None or mngr.latest_step() is None else mngr.directory / str(mngr.latest_step())
             what = guard.describe(m_iter[guard.METRIC][bad[0]], m_iter)
             raise NonFiniteError(
                 f"non-finite {what} at iteration {e * sched.iters_per_eval + int(bad[0]) + 1}; "

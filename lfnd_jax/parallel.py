@@ -15,7 +15,7 @@ results that differ from one device's.
 Several processes (one per host, `distributed=true`): `initialize_distributed` connects them
 before jax touches a device, the mesh then spans every process's devices, each process steps
 its share of the envs, and the replicated metrics are read on each; only process 0 writes
-files (`host_loop.run`). Tested with 2 CPU processes on one machine (`tests/test_parallel.py`).
+files (`host_loop.run`), and checkpoints gather the envs from all processes (`checkpoint`). Tested with 2 CPU processes on one machine (`tests/test_parallel.py`).
 """
 
 from __future__ import annotations
@@ -118,7 +118,10 @@ def replicate(tree: Any, shardings: Optional[Any]) -> Any:
 
 
 def place(init: Callable, key: jax.Array, demos: Any, state: Optional[Any], shardings: Optional[Any]) -> Any:
-    """A fresh `init(key, demos)` laid out by `shardings`, or a restored `state` moved onto them."""
+    """A fresh `init(key, demos)` laid out by `shardings`, or a restored `state` (NumPy arrays,
+    whole on every process) moved onto them: each process copies in the slices its devices hold."""
     if state is None:
         return jax.jit(init)(key, demos) if shardings is None else jax.jit(init, out_shardings=shardings)(key, demos)
-    return state if shardings is None else jax.device_put(state, shardings)
+    if shardings is None:
+        return jax.device_put(state)
+    return jax.tree.map(lambda x, s: jax.make_array_from_callback(np.shape(x), s, lambda index: np.asarray(x)[index]), state, shardings)

@@ -3,6 +3,7 @@ device each (`distributed=true`), give the same run."""
 
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -33,23 +34,44 @@ def two_device_runs():
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.fixture(scope="module")
-def two_process_runs(tmp_path_factory):
-    """tests/multiprocess_run.py as processes 0 and 1 of one run, each with one CPU device, each
-    given its own run directory (only process 0 may write one)."""
+def two_processes(run_dirs: tuple[Path, Path], mode: str) -> list[dict]:
+    """tests/multiprocess_run.py `mode` as processes 0 and 1 of one run on localhost, each with
+    one CPU device, process i given `run_dirs[i]`; their JSON, in process order."""
+    outs = launch_two(run_dirs, mode)
+    for returncode, _, err in outs:
+        assert returncode == 0, err[-4000:]
+    return [json.loads(out.strip().splitlines()[-1]) for _, out, _ in outs]
+
+
+def launch_two(run_dirs: tuple[Path, Path], mode: str) -> list[tuple[int, str, str]]:
+    """The two processes of `two_processes`: (exit code, stdout, stderr) of each."""
     with socket.socket() as s:
         s.bind(("localhost", 0))
         port = s.getsockname()[1]
-    tmp = tmp_path_factory.mktemp("two_processes")
     procs = []
     for pid in (0, 1):
         env = cpu_subprocess_env(JAX_COORDINATOR_ADDRESS=f"localhost:{port}", JAX_NUM_PROCESSES="2", JAX_PROCESS_ID=str(pid))
-        cmd = [sys.executable, str(ROOT / "tests" / "multiprocess_run.py"), str(tmp / f"run{pid}")]
+        cmd = [sys.executable, str(ROOT / "tests" / "multiprocess_run.py"), str(run_dirs[pid]), mode]
         procs.append(subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     outs = [p.communicate(timeout=900) for p in procs]
-    for p, (_, err) in zip(procs, outs):
-        assert p.returncode == 0, err[-4000:]
-    return [json.loads(out.strip().splitlines()[-1]) for out, _ in outs]
+    return [(p.returncode, out, err) for p, (out, err) in zip(procs, outs)]
+
+
+@pytest.fixture(scope="module")
+def two_process_runs(tmp_path_factory):
+    """One run of 2 processes, each given its own run directory (only process 0 may write one)."""
+    tmp = tmp_path_factory.mktemp("two_processes")
+    return two_processes((tmp / "run0", tmp / "run1"), "plain")
+
+
+@pytest.fixture(scope="module")
+def two_process_resumed(tmp_path_factory):
+    """The same run of 2 processes in one shared run directory, stopped after its first eval
+    (checkpointed), then resumed by 2 new processes; the checkpoints' steps between the two."""
+    shared = tmp_path_factory.mktemp("two_processes_shared") / "run"
+    cut = two_processes((shared, shared), "cut")
+    steps = sorted(int(p.name) for p in (shared / "checkpoints").iterdir())
+    return cut, steps, two_processes((shared, shared), "resume"), shared
 
 
 def test_two_processes_match_two_devices_of_one(two_process_runs, two_device_runs):
@@ -61,14 +83,44 @@ def test_two_processes_match_two_devices_of_one(two_process_runs, two_device_run
         assert r["obs_local_shard_shapes"] == [[len(one["final_obs"]) // 2, len(one["final_obs"][0])]]
         for k in one["rows"]:
             np.testing.assert_allclose(r["rows"][k], one["rows"][k], rtol=1e-4, atol=1e-6, err_msg=k)
-    halves = [r["final_obs"] for r in sorted(two_process_runs, key=lambda r: r["process"])]
+    halves = [r["final_obs"] for r in two_process_runs]
     np.testing.assert_allclose(halves[0] + halves[1], one["final_obs"], rtol=1e-4, atol=1e-5)
 
 
 def test_only_process_0_logs_and_writes_the_run_directory(two_process_runs):
-    first, second = sorted(two_process_runs, key=lambda r: r["process"])
-    assert first["log_lines"] > 0 and {"config.yaml", "metrics.csv", "summary.json", "final_policy.msgpack"} <= set(first["files"])
-    assert (second["log_lines"], second["files"]) == (0, [])
+    first, second = two_process_runs
+    assert first["log_lines"] and {"config.yaml", "metrics.csv", "summary.json", "final_policy.msgpack"} <= set(first["files"])
+    assert (second["log_lines"], second["files"]) == ([], [])
+
+
+def test_two_processes_resume_from_their_checkpoint(two_process_runs, two_process_resumed):
+    """Both processes save the whole run (both env shards) once, in the shared directory; both
+    restore it, and the resumed run's curves and final envs are the uninterrupted run's."""
+    cut, steps, resumed, shared = two_process_resumed
+    assert [r.get("interrupted") for r in cut] == [True, True]
+    assert steps == [2]  # SHORT: 2 iterations per eval
+    first, second = resumed
+    assert any(line.startswith(f"resumed from {shared / 'checkpoints' / '2'} (1/2 evals done)") for line in first["log_lines"])
+    assert second["log_lines"] == []
+    for r, plain in zip(resumed, two_process_runs):
+        assert r["rows"] == plain["rows"] and r["eval_returns"] == plain["eval_returns"]
+        np.testing.assert_array_equal(r["final_obs"], plain["final_obs"])
+    assert {"metrics.csv", "summary.json", "final_policy.msgpack", "checkpoints"} <= set(first["files"])
+
+
+def test_processes_that_see_different_checkpoints_stop(two_process_resumed, tmp_path):
+    """Process 1 resumes from a copy of the run directory without its checkpoints (as on a
+    filesystem the hosts do not share): both stop with one ConfigError, neither trains."""
+    *_, shared = two_process_resumed
+    (tmp_path / "copy").mkdir()
+    shutil.copy(shared / "config.yaml", tmp_path / "copy")
+    outs = launch_two((shared, tmp_path / "copy"), "resume")
+    for (returncode, out, err), d in zip(outs, (shared, tmp_path / "copy")):
+        assert returncode != 0 and "{" not in out  # no JSON: the run raised before training
+        assert err.strip().splitlines()[-1].endswith(
+            f"ConfigError: the processes see different checkpoints in {d / 'checkpoints'} (process 0: 4, process 1: none): "
+            "run_dir must be on a filesystem every process shares"
+        ), err[-2000:]
 
 
 def test_two_devices_match_one(two_device_runs):
