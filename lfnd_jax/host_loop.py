@@ -139,10 +139,12 @@ def _tensorboard(run_dir: Path, purge_step: Optional[int]):
 
 
 def _log_scalars(writer: Any, rows: list[dict], evaluation: Optional[dict]) -> None:
-    """Each row's metrics (`train/...`, `eval/...`) and the chunk's timing at its env steps."""
+    """Each row's finite metrics (`train/...`, `eval/...`) and the chunk's timing at its env
+    steps. A NaN is left to metrics.csv: `train_episode_return` is NaN in an iteration where no
+    episode ended, and a non-finite loss stops the run with its own error."""
     for row in rows:
         for k, v in row.items():
-            if k not in ("iteration", "env_steps") and v != "":
+            if k not in ("iteration", "env_steps") and v != "" and np.isfinite(v):
                 writer.add_scalar(f"{'eval' if k.startswith('eval_') else 'train'}/{k}", v, row["env_steps"])
     if evaluation is not None:
         for k in ("sps", "train_time"):

@@ -95,6 +95,36 @@ def test_tensorboard_scalars(runs):
     assert {"train/loss_total", "train/approx_kl", "eval/eval_return", "time/sps"} <= tags, tags
 
 
+def test_tensorboard_gets_finite_values_only():
+    """A NaN (`train_episode_return` of an iteration in which no episode ended) stays in
+    metrics.csv; TensorBoard gets the row's other metrics."""
+
+    class Writer:
+        def __init__(self):
+            self.scalars = []
+
+        def add_scalar(self, tag, value, step):
+            self.scalars.append((tag, value, step))
+
+        def flush(self):
+            pass
+
+    writer = Writer()
+    rows = [
+        {"iteration": 1, "env_steps": 320, "loss_total": 2.5, "train_episode_return": float("nan"), "eval_return": ""},
+        {"iteration": 2, "env_steps": 640, "loss_total": 1.5, "train_episode_return": 7.0, "eval_return": 9.0},
+    ]
+    host_loop._log_scalars(writer, rows, {"env_steps": 640, "sps": 100.0, "train_time": 6.4})
+    assert writer.scalars == [
+        ("train/loss_total", 2.5, 320),
+        ("train/loss_total", 1.5, 640),
+        ("train/train_episode_return", 7.0, 640),
+        ("eval/eval_return", 9.0, 640),
+        ("time/sps", 100.0, 640),
+        ("time/train_time", 6.4, 640),
+    ]
+
+
 def test_fresh_run_refuses_a_directory_with_checkpoints(runs):
     full, *_ = runs
     with pytest.raises(ConfigError, match="already holds checkpoints: continue that run with resume="):
