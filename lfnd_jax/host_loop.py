@@ -274,7 +274,10 @@ def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], 
     concurrently, from abstract shapes: XLA compiles in parallel threads, so this takes about the
     longest of them."""
     demos = parallel.replicate(trainer.demos, shardings)
-    abstract = jax.eval_shape(trainer.init, key, demos) if state is None else jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state)
+    if state is None:
+        abstract = jax.eval_shape(trainer.init, key, demos)
+    else:
+        abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state)
     with ThreadPoolExecutor(2) as pool:
         iterations_job = pool.submit(lambda: parallel.jit_step(trainer.iterations, shardings, 2).lower(abstract, demos).compile())
         evaluate_job = pool.submit(lambda: parallel.jit_step(trainer.evaluate, shardings).lower(abstract).compile())

@@ -15,7 +15,8 @@ results that differ from one device's.
 Several processes (one per host, `distributed=true`): `initialize_distributed` connects them
 before jax touches a device, the mesh then spans every process's devices, each process steps
 its share of the envs, and the replicated metrics are read on each; only process 0 writes
-files (`host_loop.run`), and checkpoints gather the envs from all processes (`checkpoint`). Tested with 2 CPU processes on one machine (`tests/test_parallel.py`).
+files (`host_loop.run`), and checkpoints gather the envs from all processes (`checkpoint`).
+Tested with 2 CPU processes on one machine (`tests/test_parallel.py`).
 """
 
 from __future__ import annotations
