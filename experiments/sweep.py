@@ -142,7 +142,7 @@ def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, 
 def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.Schedule]:
     """The size-resolved config of `overrides` and its schedule (validated: `ConfigError` with one
     line naming the option, as the trainer's CLI gives)."""
-    train_cfg = config_lib.check_overrides(overrides)
+    train_cfg = config_lib.resolve_size(config_lib.compose_checked(overrides))[0]
     return train_cfg, config_lib.schedule(train_cfg)
 
 

@@ -326,12 +326,12 @@ def _omegaconf_message(err: Exception) -> str:
     return "; ".join(lines[:2]) if lines else type(err).__name__
 
 
-def check_overrides(overrides: list) -> TrainConfig:
-    """Compose and validate CLI overrides as Hydra will, raising `ConfigError` with one line.
+def compose_checked(overrides: list) -> TrainConfig:
+    """The `TrainConfig` of CLI overrides composed as Hydra will (size not resolved), or a
+    `ConfigError` with one line naming the bad override.
 
     Group choices are checked against `conf/`; sweep (`-m`) values of other keys and `hydra.*`
-    overrides are left to Hydra. Returns the size-resolved config of the non-sweep overrides; with
-    `distributed=true`, the unresolved one (the schedule is checked once the processes connect).
+    overrides are left to Hydra, and only the non-sweep overrides are composed.
     """
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
@@ -353,9 +353,15 @@ def check_overrides(overrides: list) -> TrainConfig:
         if not sweep:
             plain.append(override.input_line)
     try:
-        cfg = to_train_config(compose_config(plain))
+        return to_train_config(compose_config(plain))
     except (HydraException, OmegaConfBaseException) as err:
         raise ConfigError(_omegaconf_message(err)) from None
+
+
+def check_overrides(overrides: list) -> TrainConfig:
+    """`compose_checked`, then validated: the size-resolved config and its schedule checked; with
+    `distributed=true`, the unresolved one (the schedule is checked once the processes connect)."""
+    cfg = compose_checked(overrides)
     if cfg.distributed:  # size=auto asks jax for the backend, which must wait for the processes to connect
         validate(cfg)
         return cfg

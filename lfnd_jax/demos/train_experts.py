@@ -51,8 +51,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
     expert.msgpack and immature.msgpack; return their paths."""
     if not any(o.startswith("method=") for o in overrides):
         overrides = ["method=rl"] + overrides
-    config_lib.check_overrides(overrides)  # a bad override is one ConfigError line, not Hydra's trace
-    cfg, size_note = config_lib.resolve_size(config_lib.to_train_config(config_lib.compose_config(overrides)))
+    cfg, size_note = config_lib.resolve_size(config_lib.compose_checked(overrides))
     sched = config_lib.schedule(cfg)
     out_dir = Path(out_dir or POLICY_DIR / cfg.env.name)
     run_dir = out_dir / "run"
