@@ -11,7 +11,7 @@ import pytest
 from overrides import PENDULUM
 
 from lfnd_jax import load_demos
-from lfnd_jax.config import ENV_NAMES
+from lfnd_jax.config import ENV_NAMES, ConfigError
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.demos.__main__ import DemosConfig, make_demos
 from lfnd_jax.demos.train_experts import pick_immature, train_experts
@@ -140,6 +140,24 @@ def test_noise_models_and_ratios(policies, tmp_path, noise, ratio, expected_nois
     demos, _ = make_demos(demos_cfg(policies, tmp_path, noise=noise, noise_ratio=ratio))
     assert demos.noisy.sum() == expected_noisy
     assert np.abs(demos.actions).max() <= 1.0
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("num_trajectories", 0, "num_trajectories must be >= 1, got 0"),
+        ("noise_ratio", -0.1, "noise_ratio must be in [0, 1], got -0.1"),
+        ("episode_length", 0, "episode_length must be >= 1, got 0"),
+        ("noise", "salt", "unknown noise 'salt'; valid: immature, gaussian, random"),
+        ("sigma", 0.0, "sigma must be > 0 for noise=gaussian, got 0.0"),
+    ],
+)
+def test_bad_generation_settings_are_one_clear_error(policies, tmp_path, field, value, message):
+    overrides = {field: value, **({"noise": "gaussian"} if field == "sigma" else {})}
+    with pytest.raises(ConfigError) as err:
+        make_demos(demos_cfg(policies, tmp_path, **overrides))
+    assert str(err.value) == message
+    assert not (tmp_path / "demos.npz").exists()
 
 
 def test_cli_rejects_bad_noise_ratio(policies, tmp_path):

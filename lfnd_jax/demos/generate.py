@@ -54,6 +54,8 @@ def generate(
         raise ConfigError(f"num_trajectories must be >= 1, got {num_trajectories}")
     if not 0.0 <= noise_ratio <= 1.0:
         raise ConfigError(f"noise_ratio must be in [0, 1], got {noise_ratio}")
+    if episode_length < 1:
+        raise ConfigError(f"episode_length must be >= 1, got {episode_length}")
     num_noisy = int(round(noise_ratio * num_trajectories))
     k_flags, k_clean, k_noisy = jax.random.split(key, 3)
     flags = np.zeros(num_trajectories, bool)
