@@ -222,17 +222,30 @@ def compile_programs(programs: list[Program], workers: int, raise_errors: bool =
 def time_calls(compiled: Callable, state: Any, extra: tuple, warmup: int, repeats: int) -> tuple[Any, list[float]]:
     """Call `compiled(state, *extra) -> (state, ...)` warmup + repeats times, chaining the state;
     the wall time of each timed call, synchronised on its whole output."""
+    states, times = time_in_turn([(compiled, state, extra)], warmup, repeats)
+    return states[0], times[0]
+
+
+def time_in_turn(runs: list[tuple[Callable, Any, tuple]], warmup: int, repeats: int, deadline: Optional["Deadline"] = None) -> tuple[list, list[list[float]]]:
+    """`time_calls` for several `(compiled, state, extra)` at once, called in turn (one call of
+    each per round), so that a slow spell of a shared machine falls on all of them alike and
+    their ratios hold. Rounds after the first timed one start only while `deadline` allows.
+    Returns each run's last state and call times."""
     import jax
 
-    times = []
-    for i in range(warmup + repeats):
-        t = time.perf_counter()
-        out = compiled(state, *extra)
-        jax.block_until_ready(out)
-        if i >= warmup:
-            times.append(time.perf_counter() - t)
-        state = out[0] if isinstance(out, tuple) else out
-    return state, times
+    states = [state for _, state, _ in runs]
+    times: list[list[float]] = [[] for _ in runs]
+    for r in range(warmup + repeats):
+        if r > warmup and deadline is not None and deadline.passed():
+            break
+        for i, (compiled, _, extra) in enumerate(runs):
+            t = time.perf_counter()
+            out = compiled(states[i], *extra)
+            jax.block_until_ready(out)
+            if r >= warmup:
+                times[i].append(time.perf_counter() - t)
+            states[i] = out[0] if isinstance(out, tuple) else out
+    return states, times
 
 
 def median(xs: Sequence[float]) -> float:

@@ -13,7 +13,9 @@ episode length and network sizes (its `training/walltime`, i.e. eval excluded, o
 after the first; `benchmarks.brax_ppo` restores `jax.device_put_replicated`), and the raw
 simulator ceiling: a `lax.scan` of vmapped `training_env.step` (episode limit + auto-reset, the
 wrappers our rollout steps through) with uniform random actions, as many steps per call as one
-iteration's rollout. Each trainer's SPS is also given as a fraction of that ceiling.
+iteration's rollout. Each trainer's SPS is also given as a fraction of that ceiling. The
+simulator and our trainers are called in turn, one call each per round (`common.time_in_turn`),
+so that a slow spell of a shared machine does not land on one of them only; brax runs after.
 """
 
 from __future__ import annotations
@@ -28,9 +30,9 @@ PRESETS = {
     "cpu": dict(
         common.TRAINER_SIZES["cpu"],
         envs=["inverted_pendulum:generalized:all", "walker2d:mjx:ppo"],
-        iters_per_call=1,
+        iters_per_call=2,
         warmup=1,
-        repeats=2,
+        repeats=5,
         brax_steps_per_epoch=1,
         brax_min_s=0.0,
         compile_workers=2,
@@ -103,15 +105,10 @@ def trainer_cases(s: dict, env_name: str, backend: str, labels: tuple, env: Any 
     return cases
 
 
-def measure_trainer(case: dict, program: common.Program, s: dict) -> dict:
-    """SPS of one compiled `iterations` program, from a fresh `init` state."""
-    import jax
-
+def trainer_result(case: dict, program: common.Program, times: list[float]) -> dict:
+    """One trainer's row: its `iterations` program's call times as SPS."""
     trainer = case["trainer"]
-    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
-    state, times = common.time_calls(program.compiled, state, (trainer.demos,), s["warmup"], s["repeats"])
     steps = trainer.schedule.env_steps_per_iter * trainer.schedule.iters_per_eval
-    del state
     return dict(
         label=case["label"],
         method=case["method"],
@@ -183,16 +180,20 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
         errors = []
         for e in envs:
             res = result["envs"].setdefault(e["name"], dict(backend=e["backend"], trainers=[], skipped=[]))
-            state = jax.jit(e["reset"])(jax.random.key(1))
-            state, times = common.time_calls(e["stepper"].compiled, state, (jax.random.key(2),), s["warmup"], s["repeats"])
-            del state
-            res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times, env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times))
+            cases = e["cases"]
+            if deadline.passed():
+                res["skipped"] += [f"{c['label']}: time budget spent" for c in cases]
+                cases = []
+            runs = [(e["stepper"].compiled, jax.jit(e["reset"])(jax.random.key(1)), (jax.random.key(2),))]
+            for c in cases:
+                trainer = c["trainer"]
+                runs.append((c["program"].compiled, jax.jit(trainer.init)(jax.random.key(0), trainer.demos), (trainer.demos,)))
+            states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
+            del runs, states
+            res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times[0], env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times[0]))
             print(f"[throughput] {e['name']} raw env.step: {res['env_step']['sps']:,.0f} SPS", file=sys.stderr, flush=True)
-            for case in e["cases"]:
-                if deadline.passed():
-                    res["skipped"].append(f"{case['label']}: time budget spent")
-                    continue
-                res["trainers"].append(measure_trainer(case, case["program"], s))
+            for case, case_times in zip(cases, times[1:]):
+                res["trainers"].append(trainer_result(case, case["program"], case_times))
                 print(f"[throughput] {e['name']} {case['label']}: {res['trainers'][-1]['sps']:,.0f} SPS", file=sys.stderr, flush=True)
             if "brax" in e["labels"] and deadline.left() > s["brax_min_s"]:
                 ratios(res)

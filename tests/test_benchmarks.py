@@ -32,3 +32,26 @@ def test_throughput_saves_its_figures_before_braxs_ppo_runs(tmp_path, monkeypatc
     assert [t["label"] for t in res["trainers"]] == ["ppo", "lfnd_ppo", "lfnd_trpo"]
     assert all(t["sps"] > 0 for t in res["trainers"]) and res["env_step"]["sps"] > 0
     assert res["ratios"]["lfnd_ppo_over_ppo"] > 0 and res["ratios"]["ppo_over_brax_ppo"] is None
+
+
+def test_programs_are_timed_in_turn_with_their_states_chained():
+    """One call of each program per round (warm-up rounds untimed), each fed its own last
+    state; rounds after the first timed one stop at the deadline."""
+    calls = []
+
+    def program(name):
+        def call(state, step):
+            calls.append((name, state))
+            return state + step, "metrics"
+
+        return call
+
+    runs = [(program("a"), 0, (1,)), (program("b"), 100, (10,))]
+    states, times = common.time_in_turn(runs, warmup=1, repeats=2)
+    assert calls == [("a", 0), ("b", 100), ("a", 1), ("b", 110), ("a", 2), ("b", 120)]
+    assert states == [3, 130] and [len(t) for t in times] == [2, 2]
+
+    calls.clear()
+    states, times = common.time_in_turn(runs, warmup=1, repeats=3, deadline=common.Deadline(1e-9))
+    assert calls == [("a", 0), ("b", 100), ("a", 1), ("b", 110)]
+    assert [len(t) for t in times] == [1, 1]
