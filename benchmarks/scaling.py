@@ -7,7 +7,9 @@ x num_minibatches, num_envs), so a large batch of envs unrolls once), next to th
 `env.step` ceiling at the same num_envs (`with_env_step`). Demo sweep: `method=lfnd algo=ppo`
 at `num_envs` with the env's shipped set cut or tiled (trajectories repeated in order, the last
 one cut) to exactly M instances (the trainer pads them to N x T slots, `demo_slots`), next to
-`method=rl` at the same size; overhead = 1 - SPS_lfnd / SPS_rl. All programs compile first, `compile_workers` at a time.
+`method=rl` at the same size; overhead = 1 - SPS_lfnd / SPS_rl. All programs compile first,
+`compile_workers` at a time. Each PPO case and its env.step ceiling are timed in turn
+(`common.time_in_turn`), and so are the LfND cases with the PPO case they are measured against.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ PRESETS = {
         demo_instances=[20000],
         with_env_step=True,
         warmup=1,
-        repeats=2,
+        repeats=5,
         compile_workers=2,
         budget_s=0.0,
     ),
@@ -94,31 +96,40 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             reset, step_run = env_step_program(env, c["num_envs"], length, sched.episode_length)
             c["stepper"] = (reset, c["num_envs"] * length, common.Program(f"scaling/env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
 
+    # PPO at `num_envs` and the LfND cases measured against it are timed in turn, as one group.
+    groups: dict = {}
+    for c in cases:
+        groups.setdefault(c["num_envs"] if c["num_envs"] == s["num_envs"] else c["label"], []).append(c)
+
     def measure(deadline: common.Deadline) -> dict:
         result = dict(benchmark="scaling", settings=s, meta=common.metadata(), cases=[], skipped=[])
-        for c in cases:
+        for group in groups.values():
             if deadline.passed():
-                result["skipped"].append(f"{c['label']}: time budget spent")
+                result["skipped"] += [f"{c['label']}: time budget spent" for c in group]
                 continue
-            trainer = c["trainer"]
-            state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
-            state, times = common.time_calls(c["program"].compiled, state, (trainer.demos,), s["warmup"], s["repeats"])
-            del state
-            steps = trainer.schedule.env_steps_per_iter
-            row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"), demo_slots=c.get("demo_slots"),
-                       batch_size=trainer.schedule.batch_size, num_unrolls=trainer.schedule.num_unrolls,
-                       env_steps_per_iter=steps, call_s=times, sps=steps / common.median(times), compile_s=c["program"].compile_s)
-            if "stepper" in c and not deadline.passed():
-                reset, n_steps, program = c["stepper"]
-                estate = jax.jit(reset)(jax.random.key(1))
-                estate, etimes = common.time_calls(program.compiled, estate, (jax.random.key(2),), s["warmup"], s["repeats"])
-                del estate
-                row["env_step_sps"] = n_steps / common.median(etimes)
-                row["fraction_of_env_step"] = row["sps"] / row["env_step_sps"]
-            result["cases"].append(row)
-            ceiling = f" (raw env.step {row['env_step_sps']:,.0f})" if "env_step_sps" in row else ""
-            print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS{ceiling}", file=sys.stderr, flush=True)
-            common.save_progress(s, "scaling", result, f"the cases after {c['label']}")
+            runs = []
+            for c in group:
+                trainer = c["trainer"]
+                runs.append((c["program"].compiled, jax.jit(trainer.init)(jax.random.key(0), trainer.demos), (trainer.demos,)))
+                if "stepper" in c:
+                    reset, _, program = c["stepper"]
+                    runs.append((program.compiled, jax.jit(reset)(jax.random.key(1)), (jax.random.key(2),)))
+            states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
+            del runs, states
+            times = iter(times)
+            for c in group:
+                trainer, call_s = c["trainer"], next(times)
+                steps = trainer.schedule.env_steps_per_iter
+                row = dict(label=c["label"], method=c["method"], num_envs=c["num_envs"], demo_instances=c.get("demo_instances"), demo_slots=c.get("demo_slots"),
+                           batch_size=trainer.schedule.batch_size, num_unrolls=trainer.schedule.num_unrolls,
+                           env_steps_per_iter=steps, call_s=call_s, sps=steps / common.median(call_s), compile_s=c["program"].compile_s)
+                if "stepper" in c:
+                    row["env_step_sps"] = c["stepper"][1] / common.median(next(times))
+                    row["fraction_of_env_step"] = row["sps"] / row["env_step_sps"]
+                result["cases"].append(row)
+                ceiling = f" (raw env.step {row['env_step_sps']:,.0f})" if "env_step_sps" in row else ""
+                print(f"[scaling] {c['label']}: {row['sps']:,.0f} SPS{ceiling}", file=sys.stderr, flush=True)
+            common.save_progress(s, "scaling", result, f"the cases after {group[-1]['label']}")
         base = next((r["sps"] for r in result["cases"] if r["method"] == "rl" and r["num_envs"] == s["num_envs"]), None)
         for r in result["cases"]:
             if r["method"] == "lfnd" and base:
