@@ -248,6 +248,21 @@ def time_in_turn(runs: list[tuple[Callable, Any, tuple]], warmup: int, repeats: 
     return states, times
 
 
+def trainer_run(program: Program, trainer: Any) -> tuple[Callable, Any, tuple]:
+    """A `time_in_turn` entry: a trainer's compiled `iterations` from a fresh `init` state."""
+    import jax
+
+    return program.compiled, jax.jit(trainer.init)(jax.random.key(0), trainer.demos), (trainer.demos,)
+
+
+def env_step_run(program: Program, reset: Callable) -> tuple[Callable, Any, tuple]:
+    """A `time_in_turn` entry: a compiled scan of env.step (`throughput.env_step_program`) from
+    a fresh `reset`."""
+    import jax
+
+    return program.compiled, jax.jit(reset)(jax.random.key(1)), (jax.random.key(2),)
+
+
 def median(xs: Sequence[float]) -> float:
     xs = sorted(xs)
     n = len(xs)

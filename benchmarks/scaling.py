@@ -109,11 +109,10 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 continue
             runs = []
             for c in group:
-                trainer = c["trainer"]
-                runs.append((c["program"].compiled, jax.jit(trainer.init)(jax.random.key(0), trainer.demos), (trainer.demos,)))
+                runs.append(common.trainer_run(c["program"], c["trainer"]))
                 if "stepper" in c:
                     reset, _, program = c["stepper"]
-                    runs.append((program.compiled, jax.jit(reset)(jax.random.key(1)), (jax.random.key(2),)))
+                    runs.append(common.env_step_run(program, reset))
             states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
             del runs, states
             times = iter(times)

@@ -184,10 +184,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             if deadline.passed():
                 res["skipped"] += [f"{c['label']}: time budget spent" for c in cases]
                 cases = []
-            runs = [(e["stepper"].compiled, jax.jit(e["reset"])(jax.random.key(1)), (jax.random.key(2),))]
-            for c in cases:
-                trainer = c["trainer"]
-                runs.append((c["program"].compiled, jax.jit(trainer.init)(jax.random.key(0), trainer.demos), (trainer.demos,)))
+            runs = [common.env_step_run(e["stepper"], e["reset"])] + [common.trainer_run(c["program"], c["trainer"]) for c in cases]
             states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
             del runs, states
             res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times[0], env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times[0]))
