@@ -1,13 +1,18 @@
 """lfnd_jax: reinforcement learning from noisy demonstrations (LfND, Ning & Huang) in JAX.
 
 The public names below are imported on first use (PEP 562), so `python -m lfnd_jax.train`
-can reject a bad override before jax and brax are loaded.
+can reject a bad override before jax and brax are loaded. Importing the package also keeps
+mujoco-mjx's "Failed to import warp" notice off stdout (`lfnd_jax.quiet_warp`).
 """
 
 from __future__ import annotations
 
 import importlib
 from typing import Any
+
+from lfnd_jax import quiet_warp
+
+quiet_warp.install()
 
 _EXPORTS = {
     "ConfigError": "lfnd_jax.config",
