@@ -31,6 +31,10 @@ class _QuietLoader(importlib.abc.Loader):
     def __init__(self, loader: importlib.abc.Loader):
         self._loader = loader
 
+    def __getattr__(self, name: str):
+        """Everything but module execution (`get_source`, `is_package`, ...) is the real loader's."""
+        return getattr(self._loader, name)
+
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> Optional[ModuleType]:
         return self._loader.create_module(spec)
 

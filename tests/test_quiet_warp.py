@@ -27,7 +27,7 @@ class _PrintingLoader:
 
 def test_importing_brax_through_lfnd_jax_prints_no_warp_notice():
     out = subprocess.run(
-        [sys.executable, "-c", "import lfnd_jax.envs; import mujoco.mjx.warp as w; print('loaded', w.WARP_INSTALLED in (True, False))"],
+        [sys.executable, "-c", "import inspect, lfnd_jax.envs, mujoco.mjx.warp as w; print('loaded', 'WARP_INSTALLED' in inspect.getsource(w))"],
         capture_output=True, text=True, check=True,
     ).stdout
     assert out == "loaded True\n"
