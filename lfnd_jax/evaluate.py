@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import Env
 
-from lfnd_jax import checkpoint
+from lfnd_jax import checkpoint, compile_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax import normalize as norm
 from lfnd_jax.demos import DemoError, collect
@@ -66,6 +66,7 @@ def episode_returns(env: Env, policy: Policy, episode_length: int, episodes: int
 
 def main(argv: Optional[list] = None) -> int:
     """CLI entry point; exit code 2 on bad input, with one line on stderr."""
+    compile_cache.use_default()
     try:
         run_dir, opts = parse_args(list(sys.argv[1:] if argv is None else argv), {"episodes": 10, "checkpoint": None, "seed": 0})
         if opts["episodes"] < 1:

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env
 from brax.io import html
 
+from lfnd_jax import compile_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import DemoError
 from lfnd_jax.envs import eval_env
@@ -40,6 +41,7 @@ def episode_states(env: Env, policy: Policy, episode_length: int, seed: int) -> 
 
 def main(argv: Optional[list] = None) -> int:
     """CLI entry point; exit code 2 on bad input, with one line on stderr."""
+    compile_cache.use_default()
     try:
         run_dir, opts = parse_args(list(sys.argv[1:] if argv is None else argv), {"out": "policy.html", "checkpoint": None, "seed": 0})
         policy, cfg, env, source = load_run_policy(run_dir, opts["checkpoint"])

@@ -58,8 +58,9 @@ def main(argv: Optional[list] = None) -> int:
             config_lib.check_overrides([a for a in args if not a.startswith("-")])
     except config_lib.ConfigError as err:
         return _error(err, 2)
-    from lfnd_jax import host_loop
+    from lfnd_jax import compile_cache, host_loop
 
+    compile_cache.use_default()
     if resume:
         return _exit_code(lambda: host_loop.run(cfg, run_dir, resume=True))
 

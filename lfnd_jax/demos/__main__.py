@@ -13,6 +13,7 @@ from typing import Optional
 
 import jax
 
+from lfnd_jax import compile_cache
 from lfnd_jax.config import ConfigError
 from lfnd_jax.demos import POLICY_DIR, DemoError, save_demos
 from lfnd_jax.demos.generate import generate, noise_source
@@ -75,6 +76,7 @@ def main(argv: Optional[list] = None) -> int:
     from hydra.core.config_store import ConfigStore
     from omegaconf import OmegaConf
 
+    compile_cache.use_default()
     ConfigStore.instance().store(name="demos_schema", node=DemosConfig)
     exit_code = {"value": 0}
 

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from omegaconf import OmegaConf
 
+from lfnd_jax import compile_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.envs import make_env
@@ -138,6 +139,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
 
 
 def main(argv: Optional[list] = None) -> int:
+    compile_cache.use_default()
     args = list(sys.argv[1:] if argv is None else argv)
     own = {key: a.split("=", 1)[1] for a in args for key in ("out", "time_budget_s") if a.startswith(f"{key}=")}
     overrides = [a for a in args if a.split("=", 1)[0] not in ("out", "time_budget_s")]
