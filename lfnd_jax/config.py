@@ -210,15 +210,20 @@ def _one_of(value: str, valid: tuple, option: str) -> None:
     _require(value in valid, f"unknown {option} '{value}'; valid: {', '.join(valid)}")
 
 
-def check_env(name: str, backend: str) -> None:
+def default_backend(name: str) -> str:
+    """The backend an env runs on when none is given: MJX, or `jax` for the test envs."""
+    return JAX_BACKEND if name in TEST_ENV_NAMES else "mjx"
+
+
+def check_env(name: str, backend: str, backend_option: str = "env.backend") -> None:
     """An env name and a backend it runs on: the paper's envs take a brax backend, the test envs
-    (`cartpole`) only `jax`; otherwise a `ConfigError` naming `env.backend`."""
-    _one_of(name, ENV_NAMES + TEST_ENV_NAMES, "env")
-    _one_of(backend, BACKENDS, "env.backend")
+    (`cartpole`) only `jax`; otherwise a `ConfigError` naming `backend_option`."""
+    _one_of(name, tuple(sorted(ENV_NAMES + TEST_ENV_NAMES)), "env")
+    _one_of(backend, BACKENDS, backend_option)
     if name in TEST_ENV_NAMES:
-        _require(backend == JAX_BACKEND, f"env.backend '{backend}' is a brax backend; env '{name}' is pure JAX: use env.backend={JAX_BACKEND}")
+        _require(backend == JAX_BACKEND, f"{backend_option} '{backend}' is a brax backend; env '{name}' is pure JAX: use {backend_option}={JAX_BACKEND}")
     else:
-        _require(backend in BRAX_BACKENDS, f"env.backend '{backend}' is only for {', '.join(TEST_ENV_NAMES)}; env '{name}' runs on {', '.join(BRAX_BACKENDS)}")
+        _require(backend in BRAX_BACKENDS, f"{backend_option} '{backend}' is only for {', '.join(TEST_ENV_NAMES)}; env '{name}' runs on {', '.join(BRAX_BACKENDS)}")
 
 
 def validate(cfg: TrainConfig) -> None:
@@ -313,14 +318,15 @@ def group_options(group: str) -> tuple:
     return tuple(sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml")))
 
 
-def _omegaconf_message(err: Exception) -> str:
-    """One line from a Hydra/OmegaConf error: what went wrong and the key it concerns."""
+def omegaconf_message(err: Exception, keys_hint: str = "python -m lfnd_jax.train --cfg job lists the keys") -> str:
+    """One line from a Hydra/OmegaConf error: what went wrong and the key it concerns
+    (`keys_hint` follows an unknown key)."""
     from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
     cause = err if isinstance(err, OmegaConfBaseException) else err.__cause__
     if isinstance(cause, OmegaConfBaseException) and getattr(cause, "full_key", None):
         if isinstance(cause, (ConfigKeyError, ConfigAttributeError)):
-            return f"unknown config key '{cause.full_key}' (python -m lfnd_jax.train --cfg job lists the keys)"
+            return f"unknown config key '{cause.full_key}' ({keys_hint})"
         return f"{cause.full_key}: {str(cause.msg).splitlines()[0]}"
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     return "; ".join(lines[:2]) if lines else type(err).__name__
@@ -340,7 +346,7 @@ def compose_checked(overrides: list) -> TrainConfig:
     try:
         parsed = OverridesParser.create().parse_overrides(list(overrides))
     except HydraException as err:
-        raise ConfigError(f"cannot parse the arguments: {_omegaconf_message(err)}") from None
+        raise ConfigError(f"cannot parse the arguments: {omegaconf_message(err)}") from None
     plain = []
     for override in parsed:
         key = override.key_or_group
@@ -355,7 +361,7 @@ def compose_checked(overrides: list) -> TrainConfig:
     try:
         return to_train_config(compose_config(plain))
     except (HydraException, OmegaConfBaseException) as err:
-        raise ConfigError(_omegaconf_message(err)) from None
+        raise ConfigError(omegaconf_message(err)) from None
 
 
 def check_overrides(overrides: list) -> TrainConfig:
@@ -381,4 +387,4 @@ def load_run_config(run_dir: Any) -> TrainConfig:
     try:
         return to_train_config(OmegaConf.load(path))
     except Exception as err:  # YAML syntax, unknown keys, wrong types
-        raise ConfigError(f"{path} is not a lfnd_jax run config ({_omegaconf_message(err)})") from None
+        raise ConfigError(f"{path} is not a lfnd_jax run config ({omegaconf_message(err)})") from None

@@ -18,13 +18,13 @@ from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers.training import EpisodeWrapper
 
 from lfnd_jax.cartpole import CartPole
-from lfnd_jax.config import JAX_BACKEND, TEST_ENV_NAMES, check_env
+from lfnd_jax.config import check_env, default_backend
 
 
 def make_env(name: str, backend: Optional[str] = None, **kwargs) -> Env:
     """A Brax env of the paper's set (`ENV_NAMES`) on `backend` (None: MJX), or the pure-JAX
     test env `cartpole` (backend None or `jax`); `ConfigError` for any other pair."""
-    backend = backend or (JAX_BACKEND if name in TEST_ENV_NAMES else "mjx")
+    backend = backend or default_backend(name)
     check_env(name, backend)
     if name == "cartpole":
         return CartPole(**kwargs)

@@ -79,9 +79,9 @@ def test_every_env_ships_a_set_and_its_policies(env_name):
 
 def test_an_env_without_a_shipped_set_is_one_clear_error(monkeypatch, tmp_path):
     """What an install missing an env's set (humanoidstandup's, today) says, whichever env."""
-    import lfnd_jax.demos as demos_lib
+    import lfnd_jax.demos.dataset as dataset
 
-    monkeypatch.setattr(demos_lib, "DATA_DIR", tmp_path)
+    monkeypatch.setattr(dataset, "DATA_DIR", tmp_path)
     with pytest.raises(DemoError, match=r"^no shipped demonstration set for env 'walker2d' yet \(looked for .*walker2d.npz\); pass demos=PATH"):
         load_demos("walker2d")
 
@@ -166,3 +166,23 @@ def test_cli_rejects_bad_noise_ratio(policies, tmp_path):
     out = subprocess.run([sys.executable, "-m", "lfnd_jax.demos", *args], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600)
     assert out.returncode == 2, out.stderr
     assert "noise_ratio must be in [0, 1], got 1.5" in out.stderr
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["noise=salt"], "unknown noise 'salt'; valid: immature, gaussian, random"),
+        (["env=walkr2d"], "unknown env 'walkr2d'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
+        (["env=cartpole", "backend=mjx"], "backend 'mjx' is a brax backend; env 'cartpole' is pure JAX: use backend=jax"),
+        (["num_trajectories=abc"], "num_trajectories: Value 'abc' of type 'str' could not be converted to Integer"),
+        (["foo=1"], "unknown config key 'foo' (options: env, backend, num_trajectories, noise_ratio, noise, sigma, seed, stochastic, episode_length, expert, immature, out)"),
+    ],
+)
+def test_cli_checks_its_options_before_loading_jax(tmp_path, args, message):
+    """A typo costs an interpreter start, not jax's and the env's imports: one line, exit code 2."""
+    code = f"import sys; from lfnd_jax.demos.__main__ import main; code = main({args!r}); print(code, 'jax' in sys.modules)"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert out.stdout.split() == ["2", "False"], out.stderr
+    assert out.stderr == f"error: {message}\n"
+    assert not list(tmp_path.iterdir())

@@ -288,7 +288,9 @@ def test_ppo_joint_loss_one_policy_pass_is_the_sum_of_its_parts(synthetic):
     np.testing.assert_allclose(fused, without + demo_loss, **F32)
     np.testing.assert_allclose(metrics["loss_demo"], demo_loss, **F32)
     for a, b, c in zip(*(jax.tree.leaves(g) for g in (g_fused, g_without, g_demo))):
-        np.testing.assert_allclose(a, b + c, rtol=1e-5, atol=1e-6)
+        # One fused reduction vs two separate ones: float32 rounding scales with the parts' size.
+        scale = max(1.0, float(np.abs(b).max()), float(np.abs(c).max()))
+        np.testing.assert_allclose(a, b + c, rtol=1e-5, atol=2e-6 * scale)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -630,7 +632,7 @@ def test_load_demos_pickled_object_rejected(tmp_path):
 
 
 def test_load_demos_no_shipped_set(tmp_path, monkeypatch):
-    monkeypatch.setattr(D, "DATA_DIR", tmp_path / "no_data")
+    monkeypatch.setattr(D.dataset, "DATA_DIR", tmp_path / "no_data")
     monkeypatch.chdir(tmp_path)  # no file named 'walker2d' in the cwd
     with pytest.raises(DemoError, match=r"no shipped demonstration set for env 'walker2d'.*demos=PATH"):
         D.load_demos("walker2d")
@@ -813,7 +815,7 @@ def test_validate_accepts_defaults():
 @pytest.mark.parametrize(
     "parts, pattern",
     [
-        (dict(env=dict(name="pong")), r"unknown env 'pong'; valid: halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d, cartpole"),
+        (dict(env=dict(name="pong")), r"unknown env 'pong'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
         (dict(method=dict(name="gail")), r"unknown method 'gail'; valid: rl, lfnd, lfnd_now"),
         (dict(method=dict(weighting="sqrt")), r"unknown method\.weighting 'sqrt'; valid: one_zero, linear, log, uniform"),
         (dict(env=dict(backend="bullet")), r"unknown env\.backend 'bullet'; valid: mjx, generalized, positional, spring, jax"),

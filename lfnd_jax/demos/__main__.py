@@ -2,29 +2,25 @@
 
 Rolls out the expert and the noise source (by default the env's shipped expert and immature
 policies in `lfnd_jax/data/policies/<env>/`) and writes a demo `.npz` (DESIGN.md §7) whose
-`meta` records the sources, the noise model and the seed.
+`meta` records the sources, the noise model and the seed. The options are checked before jax
+and the env are loaded, so a typo is reported in well under a second.
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Optional
 
-import jax
-
 from lfnd_jax import compile_cache
-from lfnd_jax.config import ConfigError
-from lfnd_jax.demos import POLICY_DIR, DemoError, save_demos
-from lfnd_jax.demos.generate import generate, noise_source
-from lfnd_jax.envs import make_env
-from lfnd_jax.policy_io import load_policy
+from lfnd_jax.config import ConfigError, check_env, default_backend, omegaconf_message
+from lfnd_jax.demos import POLICY_DIR, DemoError, check_generation, check_noise
 
 
 @dataclass
 class DemosConfig:
     env: str = "walker2d"
-    backend: str = "mjx"
+    backend: Optional[str] = None  # None: mjx (jax for the test env cartpole)
     num_trajectories: int = 10
     noise_ratio: float = 0.5
     noise: str = "immature"  # immature | gaussian | random
@@ -37,8 +33,23 @@ class DemosConfig:
     out: Optional[str] = None  # None: ./<env>_demos.npz
 
 
+def check_options(cfg: DemosConfig) -> None:
+    """Raise `ConfigError` for the first option out of range; needs no jax."""
+    check_env(cfg.env, cfg.backend or default_backend(cfg.env), "backend")
+    check_generation(cfg.num_trajectories, cfg.noise_ratio, cfg.episode_length)
+    check_noise(cfg.noise, cfg.sigma)
+
+
 def make_demos(cfg: DemosConfig):
     """Build the set `cfg` describes and write it; returns (demos, path)."""
+    import jax
+
+    from lfnd_jax.demos import save_demos
+    from lfnd_jax.demos.generate import generate, noise_source
+    from lfnd_jax.envs import make_env
+    from lfnd_jax.policy_io import load_policy
+
+    check_options(cfg)
     env = make_env(cfg.env, cfg.backend)
     expert = load_policy(cfg.expert or POLICY_DIR / cfg.env / "expert.msgpack")
     immature = None
@@ -53,7 +64,7 @@ def make_demos(cfg: DemosConfig):
     noisy = noise_source(cfg.noise, expert, immature, cfg.sigma, env.action_size, cfg.stochastic)
     meta = dict(
         env=cfg.env,
-        backend=cfg.backend,
+        backend=cfg.backend or default_backend(cfg.env),
         obs_size=env.observation_size,
         action_size=env.action_size,
         episode_length=cfg.episode_length,
@@ -71,36 +82,48 @@ def make_demos(cfg: DemosConfig):
     return demos, path
 
 
-def main(argv: Optional[list] = None) -> int:
-    import hydra
+def parse(args: list[str]) -> DemosConfig:
+    """The options composed as Hydra composes the trainer's (`key=value`, `null`), then checked;
+    a `ConfigError` of one line for the first bad one."""
+    from hydra import compose, initialize
     from hydra.core.config_store import ConfigStore
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
     from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
 
-    compile_cache.use_default()
     ConfigStore.instance().store(name="demos_schema", node=DemosConfig)
-    exit_code = {"value": 0}
+    GlobalHydra.instance().clear()
+    try:
+        with initialize(config_path=None, version_base="1.3"):
+            cfg = OmegaConf.to_object(compose(config_name="demos_schema", overrides=args))
+    except (HydraException, OmegaConfBaseException) as err:
+        raise ConfigError(omegaconf_message(err, f"options: {', '.join(f.name for f in fields(DemosConfig))}")) from None
+    check_options(cfg)
+    return cfg
 
-    @hydra.main(config_path=None, config_name="demos_schema", version_base="1.3")
-    def _main(cfg) -> None:
-        try:
-            demos, path = make_demos(OmegaConf.to_object(cfg))
-        except (ConfigError, DemoError) as err:
-            print(f"error: {err}", file=sys.stderr)
-            exit_code["value"] = 2
-            return
-        returns = demos.returns()
-        for i, (r, n, noisy) in enumerate(zip(returns, demos.lengths, demos.noisy)):
-            print(f"trajectory {i}: return {r:.1f}, length {n}, {'noisy' if noisy else 'clean'}")
-        print(f"wrote {path} ({demos.num_trajectories} trajectories, {int(demos.noisy.sum())} noisy)")
 
-    sys.argv = [sys.argv[0]] + list(sys.argv[1:] if argv is None else argv) + [
-        "hydra.run.dir=.",
-        "hydra.output_subdir=null",
-        "hydra/job_logging=disabled",
-        "hydra/hydra_logging=disabled",
-    ]
-    _main()
-    return exit_code["value"]
+def main(argv: Optional[list] = None) -> int:
+    """CLI entry point; exit code 2 on bad input (one line on stderr)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if {"-h", "--help"} & set(args):
+        print(__doc__.strip())
+        print("\noptions (key=value) and their defaults:")
+        for f in fields(DemosConfig):
+            print(f"  {f.name}={f.default}")
+        return 0
+    try:
+        cfg = parse(args)
+        compile_cache.use_default()
+        demos, path = make_demos(cfg)
+    except (ConfigError, DemoError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    returns = demos.returns()
+    for i, (r, n, noisy) in enumerate(zip(returns, demos.lengths, demos.noisy)):
+        print(f"trajectory {i}: return {r:.1f}, length {n}, {'noisy' if noisy else 'clean'}")
+    print(f"wrote {path} ({demos.num_trajectories} trajectories, {int(demos.noisy.sum())} noisy)")
+    return 0
 
 
 if __name__ == "__main__":

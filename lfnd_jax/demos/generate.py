@@ -14,10 +14,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from lfnd_jax.config import ConfigError
-from lfnd_jax.demos import Demonstrations, collect
+from lfnd_jax.demos import Demonstrations, check_generation, check_noise, collect
 from lfnd_jax.policy_io import Policy
 
-NOISE_MODELS = ("immature", "gaussian", "random")
 ActFn = Callable[[jax.Array, jax.Array], jax.Array]
 
 
@@ -25,18 +24,15 @@ def noise_source(
     noise: str, expert: Policy, immature: Optional[Policy], sigma: float, action_size: int, stochastic: bool = False
 ) -> ActFn:
     """The `(obs, key) -> action` that produces the noisy trajectories."""
+    check_noise(noise, sigma)
     if noise == "immature":
         if immature is None:
             raise ConfigError("noise=immature needs an immature policy (immature=PATH)")
         return immature.act_fn(deterministic=not stochastic)
     if noise == "gaussian":
-        if sigma <= 0:
-            raise ConfigError(f"sigma must be > 0 for noise=gaussian, got {sigma}")
         mean = expert.act_fn(deterministic=True)
         return lambda obs, key: jnp.clip(mean(obs, key) + sigma * jax.random.normal(key, (action_size,)), -1.0, 1.0)
-    if noise == "random":
-        return lambda obs, key: jax.random.uniform(key, (action_size,), minval=-1.0, maxval=1.0)
-    raise ConfigError(f"unknown noise '{noise}'; valid: {', '.join(NOISE_MODELS)}")
+    return lambda obs, key: jax.random.uniform(key, (action_size,), minval=-1.0, maxval=1.0)
 
 
 def generate(
@@ -50,12 +46,7 @@ def generate(
     meta: Optional[dict] = None,
 ) -> Demonstrations:
     """Roll out clean and noisy trajectories and interleave them by seeded random flags."""
-    if num_trajectories < 1:
-        raise ConfigError(f"num_trajectories must be >= 1, got {num_trajectories}")
-    if not 0.0 <= noise_ratio <= 1.0:
-        raise ConfigError(f"noise_ratio must be in [0, 1], got {noise_ratio}")
-    if episode_length < 1:
-        raise ConfigError(f"episode_length must be >= 1, got {episode_length}")
+    check_generation(num_trajectories, noise_ratio, episode_length)
     num_noisy = int(round(noise_ratio * num_trajectories))
     k_flags, k_clean, k_noisy = jax.random.split(key, 3)
     flags = np.zeros(num_trajectories, bool)
