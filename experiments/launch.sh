@@ -1,5 +1,5 @@
 # Shared by the scripts that run several processes side by side on one accelerator
-# (make_demo_sets.sh, parallel_runs.sh); source it, do not run it.
+# (acceptance_runs.sh, make_demo_sets.sh, parallel_runs.sh); source it, do not run it.
 
 # split_args WORD... [-- REST...]: ITEMS gets the words before `--`, REST those after it.
 split_args() {

@@ -16,7 +16,7 @@ same holds for the weighting of `lfnd`/`lfnd_now`: `init` and `train` take an op
 `weighting.WeightSpec` (form index and delta as arrays, kept in `TrainState.weighting`).
 `make_train_fn(cfg, env, demos)` keeps the one-set form: `train_fn(key)` on the set it was given.
 
-Methods (`method=`, DESIGN.md section 3) differ in small per-method pieces picked once, when the
+Methods (`method=`, the README's Methods table) differ in small per-method pieces picked once, when the
 trainer is built: what `init` adds (IL: demo observation statistics; LbA: behaviour-cloning
 pre-training; POfD: the discriminator), the reward the base algorithm sees (POfD reshapes it),
 the demo batch of the joint loss (LfND, LfND-noW) and, for IL, the whole iteration (behaviour
@@ -113,7 +113,7 @@ def _instances_fn(cfg: config_lib.TrainConfig, env: Env, episode_length: int) ->
             demos_lib.check(demos, "demos", env.observation_size, env.action_size, episode_length)
         else:
             demos = demos_lib.load_demos(demos, env.observation_size, env.action_size, episode_length)
-        return demos_lib.instances(demos, cfg.env.discounting)
+        return demos_lib.instances(demos, cfg.env.discounting, episode_length)
 
     return instances
 
@@ -244,15 +244,19 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         valid ones; V is converted from the critic's scaled units. AUROC is NaN for a set
         without noisy flags (all False: no negatives)."""
         v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
+        q = demos.q
+        if m.bootstrap_truncated:
+            cut = demos.truncated[demos.traj_index] & demos.valid
+            q = weighting.bootstrap_truncated(q, v, demos.steps_left, cut, e.discounting)
         spec = state.weighting  # the config's form and delta are constants; a given spec is data
         w_form, w_delta = (spec.form, spec.delta) if isinstance(spec, weighting.WeightSpec) else (form, m.delta)
-        w = jnp.where(demos.valid, weighting.demo_weights(demos.q, v, w_form, w_delta), 0.0)
+        w = jnp.where(demos.valid, weighting.demo_weights(q, v, w_form, w_delta), 0.0)
         per_traj = weighting.trajectory_means(w, demos.traj_index, demos.num_trajectories, demos.valid)
         mean = lambda x: losses.masked_mean(x, demos.valid)
         stats_out = dict(
             demo_weight_mean=mean(w),
             demo_weight_pos_frac=mean(w > 0),
-            demo_gain_mean=mean(demos.q - v),
+            demo_gain_mean=mean(q - v),
             demo_auroc=weighting.auroc(per_traj, ~demos.noisy),
         )
         return ppo.DemoBatch(demos.observations, demos.actions, w, demos.valid), stats_out

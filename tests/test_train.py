@@ -74,6 +74,28 @@ def test_demo_loss_has_no_effect_when_every_gain_is_negative(pendulum_env, clean
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
+def test_bootstrap_truncated_changes_only_the_weights_of_cut_trajectories(pendulum_env, noisy_demos):
+    """`method.bootstrap_truncated`: one iteration from the same state weighs the trajectories
+    that ended before the episode limit (the poor ones) exactly as without it, and those cut by
+    the limit (the expert's, 1000 steps) otherwise."""
+
+    def first_weights(on: bool):
+        cfg = compose_config(PENDULUM + ["method=lfnd", f"method.bootstrap_truncated={str(on).lower()}"])
+        trainer = make_trainer(cfg, pendulum_env, noisy_demos)
+        state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+        state, _ = jax.jit(trainer.iteration)(state, trainer.demos)
+        return np.asarray(state.demo_weight_sum), jax.device_get(trainer.demos)
+
+    off, inst = first_weights(False)
+    on, _ = first_weights(True)
+    np.testing.assert_array_equal(inst.truncated, noisy_demos.lengths == 1000)
+    cut = inst.truncated[inst.traj_index] & inst.valid
+    kept = ~inst.truncated[inst.traj_index] & inst.valid
+    assert cut.any() and kept.any()
+    np.testing.assert_allclose(on[kept], off[kept], rtol=1e-5, atol=1e-6)
+    assert not np.allclose(on[cut], off[cut])
+
+
 def test_one_training_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     """Rollout, GAE, demo weights and every SGD epoch compile into a single executable."""
     cfg = compose_config(PENDULUM + ["method=lfnd"])

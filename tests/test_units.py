@@ -23,7 +23,7 @@ from lfnd_jax import normalize as norm
 from lfnd_jax.config import ConfigError
 from lfnd_jax.demos import DemoError
 from lfnd_jax.rollout import gae
-from lfnd_jax.weighting import auroc, demo_weights, trajectory_means, weight_spec
+from lfnd_jax.weighting import auroc, bootstrap_truncated, demo_weights, trajectory_means, weight_spec
 
 F32 = dict(rtol=1e-5, atol=1e-6)
 
@@ -99,6 +99,24 @@ def test_weightings_as_data_match_their_names_under_vmap():
     batched = jax.jit(jax.vmap(lambda s: demo_weights(q, jnp.zeros_like(q), s.form, s.delta)))(specs)
     for row, form, delta in zip(np.asarray(batched), forms, deltas):
         np.testing.assert_allclose(row, _w(form, delta), **F32)
+
+
+def test_truncated_demos_bootstrap_q_from_the_critic_by_hand():
+    """Trajectory A (3 steps, r = 1, 2, 3) ran to the episode length 3, B (r = 5, 6) ended at
+    step 2; gamma = 0.5. Q_A = [2.75, 3.5, 3], Q_B = [8, 6]. A's last reward gives way to
+    V(s_2) = 30: Q_A + 0.5^(2-j) (30 - 3) = [9.5, 17, 30]; B and the padding keep their Q."""
+    demos = D.Demonstrations.from_arrays(
+        [np.zeros((3, 2)), np.ones((2, 2))], [np.zeros((3, 1)), np.zeros((2, 1))], [np.array([1.0, 2, 3]), np.array([5.0, 6])]
+    )
+    inst = D.instances(demos, 0.5, episode_length=3)
+    np.testing.assert_array_equal(inst.steps_left, [2, 1, 0, 1, 0, 0])
+    np.testing.assert_array_equal(inst.truncated, [True, False])
+    np.testing.assert_allclose(inst.q, [2.75, 3.5, 3, 8, 6, 0], **F32)
+    v = jnp.asarray([10.0, 20, 30, 40, 50, 60])
+    cut = inst.truncated[inst.traj_index] & inst.valid
+    q = bootstrap_truncated(inst.q, v, inst.steps_left, cut, 0.5)
+    np.testing.assert_allclose(q, [9.5, 17, 30, 8, 6, 0], **F32)
+    assert not np.asarray(D.instances(demos, 0.5).truncated).any()  # no episode length: none is cut
 
 
 def test_unknown_weighting_raises():
@@ -636,7 +654,7 @@ def test_load_demos_no_shipped_set(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no file named 'walker2d' in the cwd
     with pytest.raises(DemoError, match=r"no shipped demonstration set for env 'walker2d'.*demos=PATH"):
         D.load_demos("walker2d")
-    with pytest.raises(DemoError, match=r"no shipped demonstration set for env 'cartpole'.*demos=PATH"):
+    with pytest.raises(DemoError, match=r"^no shipped demonstration set for env 'cartpole' \(looked for .*\); pass demos=PATH"):
         D.load_demos("cartpole")  # the test env ships none
 
 

@@ -1,9 +1,9 @@
 """`python -m lfnd_jax.demos env=walker2d num_trajectories=10 noise_ratio=0.5 seed=0 out=FILE`.
 
 Rolls out the expert and the noise source (by default the env's shipped expert and immature
-policies in `lfnd_jax/data/policies/<env>/`) and writes a demo `.npz` (DESIGN.md §7) whose
-`meta` records the sources, the noise model and the seed. The options are checked before jax
-and the env are loaded, so a typo is reported in well under a second.
+policies in `lfnd_jax/data/policies/<env>/`) and writes a demo `.npz` (`lfnd_jax/data/DEMOS.md`,
+File format) whose `meta` records the sources, the noise model and the seed. The options are
+checked before jax and the env are loaded, so a typo is reported in well under a second.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Demonstration sets: the `Demonstrations` pytree, `.npz` load/save with validation,
 returns-to-go, the flattened `DemoInstances` a trainer samples from, and `collect`.
 
-File format (DESIGN.md §7), one `.npz` per set: `observations [N,T,obs]`, `actions [N,T,act]`
+File format (`lfnd_jax/data/DEMOS.md`), one `.npz` per set: `observations [N,T,obs]`, `actions [N,T,act]`
 in [-1, 1], `rewards [N,T]`, `lengths [N]`, `noisy [N]` (ground truth, for reporting only) and
 `meta` (a JSON string: env, backend, sizes, provenance). Every public name here is also
 `lfnd_jax.demos.<name>`.
@@ -114,7 +114,9 @@ class DemoInstances:
     q: jax.Array  # [N*T] discounted return-to-go, raw reward units
     valid: jax.Array  # [N*T] bool: True for the first num_valid slots
     traj_index: jax.Array  # [N*T] int32: each instance's trajectory (0 in the padding)
+    steps_left: jax.Array  # [N*T] int32: n - 1 - j, steps after this one in its trajectory (0 in the padding)
     noisy: jax.Array  # [N] bool: the set's ground-truth flags; all False for a set without them
+    truncated: jax.Array  # [N] bool: the trajectory ran to the episode length (cut by the time limit)
     num_trajectories: int = struct.field(pytree_node=False, default=0)
 
     @property
@@ -123,21 +125,27 @@ class DemoInstances:
         return jnp.sum(self.valid)
 
 
-def instances(demos: Demonstrations, gamma: float) -> DemoInstances:
-    """Flatten a set into its valid instances, padded to N * T, with Q precomputed for discount `gamma`."""
+def instances(demos: Demonstrations, gamma: float, episode_length: Optional[int] = None) -> DemoInstances:
+    """Flatten a set into its valid instances, padded to N * T, with Q precomputed for discount
+    `gamma`; a trajectory of `episode_length` steps counts as truncated (None: none does)."""
     n, t = demos.rewards.shape
     q = np.asarray(returns_to_go(demos.rewards, demos.lengths, gamma))
-    valid = np.arange(t)[None, :] < demos.lengths[:, None]
+    steps = np.arange(t)[None, :]
+    valid = steps < demos.lengths[:, None]
     m = int(valid.sum())
     pad = lambda x: np.concatenate([x[valid], np.zeros((n * t - m,) + x.shape[2:], x.dtype)])
     traj_index = np.broadcast_to(np.arange(n, dtype=np.int32)[:, None], valid.shape)
+    steps_left = (demos.lengths[:, None] - 1 - steps).astype(np.int32)
+    truncated = np.zeros(n, bool) if episode_length is None else demos.lengths == episode_length
     return DemoInstances(
         observations=jnp.asarray(pad(demos.observations)),
         actions=jnp.asarray(pad(demos.actions)),
         q=jnp.asarray(pad(q)),
         valid=jnp.asarray(np.arange(n * t) < m),
         traj_index=jnp.asarray(pad(traj_index)),
+        steps_left=jnp.asarray(pad(steps_left)),
         noisy=jnp.asarray(np.zeros(n, bool) if demos.noisy is None else demos.noisy),
+        truncated=jnp.asarray(truncated),
         num_trajectories=n,
     )
 
@@ -225,8 +233,9 @@ def load_demos(
     if str(name_or_path) in ENV_NAMES + TEST_ENV_NAMES and not path.exists():
         path = DATA_DIR / f"{name_or_path}.npz"
         if not path.exists():
+            pending = "" if str(name_or_path) in TEST_ENV_NAMES else " yet"  # a test env never ships one
             raise DemoError(
-                f"no shipped demonstration set for env '{name_or_path}' yet (looked for {path}); "
+                f"no shipped demonstration set for env '{name_or_path}'{pending} (looked for {path}); "
                 "pass demos=PATH to your own .npz, or use method=rl"
             )
     elif not path.exists():
