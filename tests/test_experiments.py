@@ -1,6 +1,7 @@
 """The experiment scripts' plumbing: the results table of several run directories."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -180,3 +181,18 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     assert noise_ratio_main(args + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 4
     assert noise_ratio_main(["variants=rl,il"]) == 2
+
+
+def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
+    """The shell script behind the shipped sets (and the GPU acceptance runs): expert training,
+    then the demos CLI on its two policies, for one env; exit status 0 and a loadable 50%-noisy set."""
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}", PYTHONPATH=str(ROOT))
+    script = ROOT / "experiments" / "make_demo_sets.sh"
+    args = [str(tmp_path), "cartpole", "--", "size=tiny", "num_timesteps=1e4", "size.num_evals=2"]
+    out = subprocess.run(["bash", str(script), *args], capture_output=True, text=True, env=env, timeout=600)
+    log = (tmp_path / "cartpole" / "log.txt").read_text()
+    assert out.returncode == 0 and out.stdout.strip() == "cartpole: exit 0", (out.stdout, out.stderr, log)
+    demos = load_demos(tmp_path / "cartpole" / "demos.npz", 4, 1, 1000)
+    assert demos.num_trajectories == 10 and demos.noisy.sum() == 5
+    assert demos.meta["backend"] == "jax" and demos.meta["expert"]["role"] == "expert"
+    assert "wrote" in log.splitlines()[-1]
