@@ -175,6 +175,7 @@ def test_cli_rejects_bad_noise_ratio(policies, tmp_path):
         (["env=walkr2d"], "unknown env 'walkr2d'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
         (["env=cartpole", "backend=mjx"], "backend 'mjx' is a brax backend; env 'cartpole' is pure JAX: use backend=jax"),
         (["num_trajectories=abc"], "num_trajectories: Value 'abc' of type 'str' could not be converted to Integer"),
+        (["--cfg", "job"], "unknown flag --cfg: the options are key=value (--help lists them)"),
         (["foo=1"], "unknown config key 'foo' (options: env, backend, num_trajectories, noise_ratio, noise, sigma, seed, stochastic, episode_length, expert, immature, out)"),
     ],
 )

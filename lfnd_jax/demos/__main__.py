@@ -92,6 +92,9 @@ def parse(args: list[str]) -> DemosConfig:
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
+    flags = [a for a in args if a.startswith("-")]
+    if flags:
+        raise ConfigError(f"unknown flag {flags[0]}: the options are key=value (--help lists them)")
     ConfigStore.instance().store(name="demos_schema", node=DemosConfig)
     GlobalHydra.instance().clear()
     try:
