@@ -7,10 +7,7 @@ mujoco-mjx's "Failed to import warp" notice off stdout (`lfnd_jax.quiet_warp`).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
-from lfnd_jax import quiet_warp
+from lfnd_jax import lazy, quiet_warp
 
 quiet_warp.install()
 
@@ -31,14 +28,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'lfnd_jax' has no attribute '{name}'")
-    value = getattr(importlib.import_module(_EXPORTS[name]), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy.exports(__name__, _EXPORTS)

@@ -244,10 +244,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         valid ones; V is converted from the critic's scaled units. AUROC is NaN for a set
         without noisy flags (all False: no negatives)."""
         v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
-        q = demos.q
-        if m.bootstrap_truncated:
-            cut = demos.truncated[demos.traj_index] & demos.valid
-            q = weighting.bootstrap_truncated(q, v, demos.steps_left, cut, e.discounting)
+        q = weighting.bootstrap_truncated(demos, v, e.discounting) if m.bootstrap_truncated else demos.q
         spec = state.weighting  # the config's form and delta are constants; a given spec is data
         w_form, w_delta = (spec.form, spec.delta) if isinstance(spec, weighting.WeightSpec) else (form, m.delta)
         w = jnp.where(demos.valid, weighting.demo_weights(q, v, w_form, w_delta), 0.0)

@@ -52,18 +52,19 @@ def demo_weights(q: jax.Array, v: jax.Array, form: Union[str, jax.Array], delta:
     return by_form[form_index(form)] if isinstance(form, str) else jnp.stack(by_form)[form]
 
 
-def bootstrap_truncated(q: jax.Array, v: jax.Array, steps_left: jax.Array, truncated: jax.Array, gamma: float) -> jax.Array:
-    """Q of the instances of time-limit-truncated trajectories with the critic's estimate of what
-    lies past the cut (an option beyond the paper, whose Q stops at the demo's end).
+def bootstrap_truncated(demos: Any, v: jax.Array, gamma: float) -> jax.Array:
+    """The Q of a set's instances (`DemoInstances`), those of time-limit-truncated trajectories
+    with the critic's estimate of what lies past the cut (an option beyond the paper, whose Q
+    stops at the demo's end); `v` is V at every instance, in raw reward units like Q.
 
     The state after a trajectory's last step is not recorded, so its last reward is replaced by
     V(s_{n-1}) ~ r_{n-1} + gamma V(s_n): Q_j + gamma^(n-1-j) (V(s_{n-1}) - r_{n-1}), where
-    r_{n-1} is the last instance's own Q. Instances are laid out as in `DemoInstances` (each
-    trajectory's contiguous, in order); `truncated` is per instance, `q` and `v` in raw reward units.
+    r_{n-1} is the last instance's own Q (each trajectory's instances are contiguous, in order).
     """
+    q, steps_left = demos.q, demos.steps_left
     last = jnp.arange(q.shape[0]) + steps_left
     tail = jnp.power(jnp.float32(gamma), steps_left.astype(jnp.float32)) * (v[last] - q[last])
-    return q + jnp.where(truncated, tail, 0.0)
+    return q + jnp.where(demos.truncated[demos.traj_index] & demos.valid, tail, 0.0)
 
 
 def trajectory_means(

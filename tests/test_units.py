@@ -113,8 +113,7 @@ def test_truncated_demos_bootstrap_q_from_the_critic_by_hand():
     np.testing.assert_array_equal(inst.truncated, [True, False])
     np.testing.assert_allclose(inst.q, [2.75, 3.5, 3, 8, 6, 0], **F32)
     v = jnp.asarray([10.0, 20, 30, 40, 50, 60])
-    cut = inst.truncated[inst.traj_index] & inst.valid
-    q = bootstrap_truncated(inst.q, v, inst.steps_left, cut, 0.5)
+    q = bootstrap_truncated(inst, v, 0.5)
     np.testing.assert_allclose(q, [9.5, 17, 30, 8, 6, 0], **F32)
     assert not np.asarray(D.instances(demos, 0.5).truncated).any()  # no episode length: none is cut
 

@@ -9,10 +9,9 @@ first use (PEP 562), so `python -m lfnd_jax.demos` checks its options before jax
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
-from typing import Any
 
+from lfnd_jax import lazy
 from lfnd_jax.config import ConfigError
 
 DATA_DIR = Path(__file__).parents[1] / "data" / "demos"
@@ -56,13 +55,4 @@ def check_noise(noise: str, sigma: float) -> None:
         raise ConfigError(f"sigma must be > 0 for noise=gaussian, got {sigma}")
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _DATASET_NAMES:
-        raise AttributeError(f"module 'lfnd_jax.demos' has no attribute '{name}'")
-    value = getattr(importlib.import_module("lfnd_jax.demos.dataset"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_DATASET_NAMES))
+__getattr__, __dir__ = lazy.exports(__name__, dict.fromkeys(_DATASET_NAMES, "lfnd_jax.demos.dataset"))

@@ -50,7 +50,8 @@ def make_demos(cfg: DemosConfig):
     from lfnd_jax.policy_io import load_policy
 
     check_options(cfg)
-    env = make_env(cfg.env, cfg.backend)
+    backend = cfg.backend or default_backend(cfg.env)
+    env = make_env(cfg.env, backend)
     expert = load_policy(cfg.expert or POLICY_DIR / cfg.env / "expert.msgpack")
     immature = None
     if cfg.noise == "immature":
@@ -64,7 +65,7 @@ def make_demos(cfg: DemosConfig):
     noisy = noise_source(cfg.noise, expert, immature, cfg.sigma, env.action_size, cfg.stochastic)
     meta = dict(
         env=cfg.env,
-        backend=cfg.backend or default_backend(cfg.env),
+        backend=backend,
         obs_size=env.observation_size,
         action_size=env.action_size,
         episode_length=cfg.episode_length,
