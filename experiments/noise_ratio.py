@@ -3,12 +3,13 @@
 The paper's noise-ratio study (Section 4.2): for each noise ratio, a demo set regenerated from
 the env's shipped expert and immature policies (or those in `policies=DIR`; 10 trajectories,
 `demo_seed`), and the `table`
-study's variants on it (`experiments.sweep.sweep_groups`): each variant trains every ratio's set
+study's variants on it (`experiments.programs.sweep_groups`): each variant trains every ratio's set
 and every seed in ONE compiled program (the sets share their shape, and the demo instances are
 a run-time argument), one group directory per ratio as `experiments.sweep` writes it; resumable
 per variant (a rerun trains only the ratios whose file is missing). Then the improvement ratio
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
 method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`.
+Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Optional
 import numpy as np
 
 from experiments.report import load_group, statistics
-from experiments.sweep import STUDIES, SweepConfig, parse_options, run_cli, sweep_groups
+from experiments.options import STUDIES, SweepConfig, parse_options, resolved_variants, run_cli, selected
 from lfnd_jax import config as config_lib
 
 
@@ -50,7 +51,9 @@ def improvement_ratios(groups: dict[float, dict[str, dict]]) -> dict[str, list[O
     return out
 
 
-def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=print) -> dict:
+def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
+    """The noise ratios and the `table`-study sweep that trains on their sets; `ConfigError` for
+    `ratios` that are not numbers or `variants` without lfnd."""
     try:
         ratios = [float(r) for r in cfg.ratios.split(",")]
     except ValueError:
@@ -61,7 +64,17 @@ def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=p
         study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed,
         policies=cfg.policies,
     )
-    group_dirs = sweep_groups(sweep_cfg, ratios, trainer_overrides, log)
+    return ratios, sweep_cfg
+
+
+def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=print) -> dict:
+    """Every selected variant on every ratio's set (those not done yet), then LfND's improvement
+    ratio over each other method per noise ratio."""
+    ratios, sweep_cfg = study_sweep(cfg)
+    variants = resolved_variants(cfg.env, cfg.algo, trainer_overrides, selected(sweep_cfg))
+    from experiments.programs import sweep_groups  # jax's import takes seconds: only once every option is checked
+
+    group_dirs = sweep_groups(sweep_cfg, ratios, variants, log)
     groups = {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)}
     return dict(env=cfg.env, algo=cfg.algo, ratios=ratios, improvement=improvement_ratios(groups))
 

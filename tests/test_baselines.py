@@ -18,7 +18,8 @@ import pytest
 from conftest import compiles_of_two_iterations
 from overrides import PENDULUM
 
-from experiments.sweep import program, resolved
+from experiments.options import resolved
+from experiments.programs import program
 from lfnd_jax import compose_config, losses, make_train_fn, make_trainer, pofd
 from lfnd_jax import config as C
 from lfnd_jax import normalize as norm
@@ -224,7 +225,7 @@ def test_every_method_and_algo_trains_vmapped_seeds(pendulum_env, noisy_demos, m
 @pytest.mark.parametrize("algo", ["ppo", "trpo"])
 def test_lfnd_weight_forms_train_vmapped_in_one_program(pendulum_env, noisy_demos, algo):
     """LfND's other forms (one_zero, log; linear is above) as run-time `WeightSpec`s, 2 forms x 2
-    seeds in one program built by `experiments.sweep.program`, as the sweeps train them (one
+    seeds in one program built by `experiments.programs.program`, as the sweeps train them (one
     compile for both forms instead of one each)."""
     train_cfg, _ = resolved(SMOKE + ["method=lfnd", f"algo={algo}"])
     specs = [weight_spec("one_zero", 10.0), weight_spec("log", 10.0)]

@@ -10,13 +10,13 @@ import jax
 import numpy as np
 import pytest
 
-from experiments.noise_identification import instance_groups
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
+from experiments.options import STUDIES, resolved
 from experiments.report import report
 from experiments.summarize import main as summarize
-from experiments.sweep import STUDIES, resolved
 from experiments.sweep import main as sweep_main
+from experiments.weight_groups import instance_groups
 from lfnd_jax import load_demos, make_env, make_train_fn, save_demos
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,22 +51,44 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
 
 
+SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, merge_weightings"
+
+
 @pytest.mark.parametrize(
-    "args, message",
+    "module, args, message",
     [
-        (["env=bogus"], "error: unknown env 'bogus'; valid: cartpole, halfcheetah,"),
-        (["env=cartpole", "--", "foo=1"], "error: unknown config key 'foo'"),
-        (["env=cartpole", "--", "size=tiny", "size.num_envs=5"], "error: size.num_envs (5) must divide"),
-        (["stdy=table"], "error: unknown option 'stdy=table'; valid: study, variants,"),
+        ("experiments.sweep", ["stdy=table"], f"unknown option 'stdy=table'; valid: {SWEEP_OPTIONS} (trainer overrides go after --)"),
+        ("experiments.sweep", ["study=bogus"], "unknown study 'bogus'; valid: table, weighting"),
+        ("experiments.sweep", ["variants=rl,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
+        ("experiments.sweep", ["seeds=two"], "option seeds: 'two' is not an integer"),
+        ("experiments.sweep", ["seeds=0"], "seeds must be >= 1, got 0"),
+        ("experiments.sweep", ["env=bogus"], "unknown env 'bogus'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
+        ("experiments.sweep", ["--", "size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
+        ("experiments.sweep", ["env=cartpole", "--", "foo=1"], "unknown config key 'foo' (python -m lfnd_jax.train --cfg job lists the keys)"),
+        (
+            "experiments.sweep",
+            ["env=cartpole", "--", "size=tiny", "size.num_envs=5"],
+            "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)",
+        ),
+        ("experiments.noise_ratio", ["ratios=0,a"], "ratios must be a comma list of numbers, got '0,a'"),
+        ("experiments.noise_ratio", ["variants=rl,il"], "variants must include lfnd (the study compares LfND with the others)"),
+        ("experiments.noise_ratio", ["variants=rl,lfnd,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
+        ("experiments.noise_ratio", ["--", "algo=sac"], "unknown algo 'sac'; valid: ppo, trpo"),
+        ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, out (trainer overrides go after --)"),
+        ("experiments.noise_identification", ["groups=1"], "groups must be >= 2, got 1"),
+        ("experiments.noise_identification", ["seeds=1.5"], "option seeds: '1.5' is not an integer"),
+        ("experiments.noise_identification", ["--", "size=tiny", "method.delta=0"], "method.delta must be > 0, got 0.0"),
     ],
 )
-def test_sweep_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
-    """The sweep checks its own options and the trainer's overrides before building anything,
-    and reports the first bad one as the trainer's CLI does (not Hydra's traceback)."""
-    assert sweep_main([f"out={tmp_path}", *args]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(message), err
-    assert not any(tmp_path.iterdir())
+def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module, args, message):
+    """A typo, in a script's options or in the trainer's overrides after `--`, costs an
+    interpreter start, not jax's and brax's imports: one line, exit code 2, nothing written."""
+    argv = [f"out={tmp_path}", *args]
+    code = f"import sys; from {module} import main; code = main({argv!r}); print(code, 'jax' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.stdout.split() == ["2", "False"], out.stderr
+    assert out.stderr == f"error: {message}\n"
+    assert not list(tmp_path.iterdir())
 
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
@@ -98,19 +120,6 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     text = report(tmp_path)
     assert "## Table 1" in text and "## Table 2" in text and "| cartpole_ppo_nr0.2 |" in text
     assert (tmp_path / "cartpole_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"
-
-
-def test_sweep_rejects_bad_options(capsys):
-    cases = [
-        (["study=bogus"], "unknown study 'bogus'; valid: table, weighting"),
-        (["study=table", "variants=rl,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
-        (["colour=blue"], "unknown option 'colour=blue'; valid: study, variants, env"),
-        (["seeds=two"], "option seeds: 'two' is not an integer"),
-        (["seeds=0"], "seeds must be >= 1, got 0"),
-    ]
-    for args, message in cases:
-        assert sweep_main(args) == 2
-        assert message in capsys.readouterr().err
 
 
 def test_noise_identification_at_toy_size(tmp_path, noisy_demos):

@@ -1,0 +1,120 @@
+"""The experiment CLIs' options: `key=value` parsing, the studies' variants and their trainer configs.
+
+Imports neither jax nor brax (only `lfnd_jax.config`, Hydra and OmegaConf), so the CLIs check
+every option, the trainer's overrides after `--` too, before they import the training code
+(`experiments.programs`): a typo costs about half a second, not the seconds jax's import takes.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, fields
+from typing import Any, Callable, NamedTuple, Optional
+
+from lfnd_jax import config as config_lib
+from lfnd_jax.demos import DemoError
+
+# The paper's Table 1-2 columns and its weighting study (Section 4.4), as trainer overrides.
+STUDIES = {
+    "table": {
+        "rl": ["method=rl"],
+        "lfnd_now": ["method=lfnd_now"],
+        "il": ["method=il"],
+        "lba": ["method=lba"],
+        "pofd": ["method=pofd"],
+        "lfnd": ["method=lfnd", "method.weighting=linear", "method.delta=10"],
+    },
+    "weighting": {
+        "rl": ["method=rl"],
+        "one_zero": ["method=lfnd", "method.weighting=one_zero"],
+        "linear10": ["method=lfnd", "method.weighting=linear", "method.delta=10"],
+        "linear20": ["method=lfnd", "method.weighting=linear", "method.delta=20"],
+        "log": ["method=lfnd", "method.weighting=log"],
+    },
+}
+
+
+@dataclass
+class SweepConfig:
+    study: str = "table"
+    variants: Optional[str] = None
+    env: str = "walker2d"
+    algo: str = "ppo"
+    seeds: int = 5
+    out: str = "experiments/results/sweeps"
+    noise_ratio: Optional[float] = None
+    demo_seed: int = 0
+    policies: Optional[str] = None  # None: the env's shipped policies (POLICY_DIR/<env>)
+    compile_workers: int = 6
+    merge_weightings: int = 1
+
+
+class Variant(NamedTuple):
+    """One run of a study: its trainer overrides, and the config and schedule they resolve to."""
+
+    overrides: list[str]
+    train_cfg: config_lib.TrainConfig
+    sched: config_lib.Schedule
+
+
+def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
+    """Fill the dataclass `cfg` from key=value options; everything after `--` is the trainer's."""
+    own, trainer = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
+    types = {f.name: f.type for f in fields(cfg)}
+    for arg in own:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in types:
+            raise config_lib.ConfigError(f"unknown option '{arg}'; valid: {', '.join(types)} (trainer overrides go after --)")
+        kind = types[key].replace("Optional[", "").rstrip("]")
+        try:
+            setattr(cfg, key, None if value in ("", "none", "null") else {"int": int, "float": float}.get(kind, str)(value))
+        except ValueError:
+            raise config_lib.ConfigError(f"option {key}: '{value}' is not {'an integer' if kind == 'int' else 'a number'}") from None
+    if getattr(cfg, "seeds", 1) < 1:
+        raise config_lib.ConfigError(f"seeds must be >= 1, got {cfg.seeds}")
+    return cfg, trainer
+
+
+def parse(argv: list[str]) -> tuple[SweepConfig, list[str]]:
+    """The sweep's options, then `--` and the trainer's overrides."""
+    cfg, trainer = parse_options(argv, SweepConfig())
+    if cfg.study not in STUDIES:
+        raise config_lib.ConfigError(f"unknown study '{cfg.study}'; valid: {', '.join(STUDIES)}")
+    return cfg, trainer
+
+
+def selected(cfg: SweepConfig) -> dict[str, list[str]]:
+    """The study's variants, or the `variants=` subset of them, in the study's order."""
+    study = STUDIES[cfg.study]
+    if cfg.variants is None:
+        return study
+    names = cfg.variants.split(",")
+    unknown = [n for n in names if n not in study]
+    if unknown:
+        raise config_lib.ConfigError(f"unknown variant(s) {', '.join(unknown)} of study {cfg.study}; valid: {', '.join(study)}")
+    return {n: study[n] for n in study if n in names}
+
+
+def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.Schedule]:
+    """The size-resolved config of `overrides` and its schedule (validated: `ConfigError` with one
+    line naming the option, as the trainer's CLI gives)."""
+    train_cfg = config_lib.resolve_size(config_lib.compose_checked(overrides))[0]
+    return train_cfg, config_lib.schedule(train_cfg)
+
+
+def resolved_variants(env: str, algo: str, trainer_overrides: list[str], variants: dict[str, list[str]]) -> dict[str, Variant]:
+    """Each of `variants` (name -> its own overrides) on `env` and `algo` with `trainer_overrides`,
+    resolved: all are checked before anything is built (jax is imported only where `size=auto`
+    asks it for the device)."""
+    base = [f"env={env}", f"algo={algo}", *trainer_overrides]
+    return {name: Variant(base + own, *resolved(base + own)) for name, own in variants.items()}
+
+
+def run_cli(body: Callable[[], None]) -> int:
+    """Run a script's `body`; a user error (config or demo file) is one line on stderr, exit 2."""
+    try:
+        body()
+    except (config_lib.ConfigError, DemoError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0

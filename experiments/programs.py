@@ -1,0 +1,207 @@
+"""The sweeps' training programs: each variant's seeds, demo sets and weightings `vmap`-ed in
+one jitted program, the programs compiled together, run, and their results written as
+`python -m experiments.sweep` describes (`sweep_groups`; also `experiments.noise_ratio`'s).
+`train_seeds` and `train_sets` are the same programs for other studies (noise identification).
+
+Imports jax, flax and brax, which take seconds: the CLIs import this module only after their
+options (`experiments.options`) are checked.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, NamedTuple, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from experiments.options import SweepConfig, Variant
+from lfnd_jax import config as config_lib
+from lfnd_jax import demos as demos_lib
+from lfnd_jax.demos import POLICY_DIR, Demonstrations, load_demos
+from lfnd_jax.envs import make_env
+from lfnd_jax.provenance import git_revision
+from lfnd_jax.trainer import make_trainer
+from lfnd_jax.weighting import WeightSpec, method_form, weight_spec
+
+ITERATION_STATS = ("train_episode_return", "demo_weight_mean", "demo_weight_pos_frac", "demo_auroc")
+
+
+def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int) -> Demonstrations:
+    """The env's shipped set (`noise_ratio` None), or one regenerated at `noise_ratio` from the
+    shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`."""
+    if noise_ratio is None:
+        return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
+    from lfnd_jax.demos.__main__ import DemosConfig, make_demos
+
+    path = group_dir / f"demos_nr{noise_ratio:g}_seed{cfg.demo_seed}.npz"
+    if path.exists():
+        return load_demos(path, env.observation_size, env.action_size, episode_length)
+    policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
+    demos_cfg = DemosConfig(
+        env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
+        expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
+    )
+    return make_demos(demos_cfg)[0]
+
+
+class Program(NamedTuple):
+    """One variant's whole training as a jitted function and its arguments (keys, stacked sets)."""
+
+    fn: Callable
+    args: tuple
+
+
+def program(
+    train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int, weights: Optional[Sequence[WeightSpec]] = None
+) -> Program:
+    """Seeds 0..n-1 of one config on every demo set, as one program: the sets' instances stacked
+    (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))`, outputs
+    with leading axes [set, seed]; `sets=None` (method=rl) trains the seeds once, as one set
+    without demos. `weights` (lfnd, lfnd_now), one per set, is each set's weighting in place of
+    the config's, so runs that differ only in their weighting share the program."""
+    trainer = make_trainer(train_cfg, env)
+    keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
+    over_seeds = jax.vmap(trainer.train, in_axes=(0, None, None))
+    if sets is None:
+        return Program(jax.jit(lambda k: jax.tree.map(lambda x: x[None], over_seeds(k, None, None))), (keys,))
+    stacked = demos_lib.stack([trainer.instances(d) for d in sets])
+    specs = None if weights is None else jax.tree.map(lambda *x: jnp.stack(x), *weights)
+    return Program(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0, None if specs is None else 0))), (keys, stacked, specs))
+
+
+def weight_spec_of(train_cfg) -> Optional[WeightSpec]:
+    """The weighting a joint method's config trains with (None for the other methods)."""
+    m = train_cfg.method
+    if m.name not in config_lib.JOINT_METHODS:
+        return None
+    return weight_spec(method_form(m), m.delta)
+
+
+def program_key(train_cfg) -> str:
+    """Configs with equal keys train in one program: equal up to the weighting (form, delta,
+    lfnd vs lfnd_now), which is data (`weight_spec_of`)."""
+    if train_cfg.method.name not in config_lib.JOINT_METHODS:
+        return repr(train_cfg)
+    method = replace(train_cfg.method, name="joint", weighting="", delta=0.0)
+    return repr(replace(train_cfg, method=method))
+
+
+def compile_all(programs: Sequence[Program], workers: int) -> list[Callable]:
+    """AOT-compile the programs `workers` at a time: tracing holds the GIL but XLA compiles in
+    parallel, so a study's variants cost about their tracing plus the longest compile, not the
+    sum of their compiles (~1 min each for an MJX env on the GPU). Each result is called as
+    `compiled(*program.args)`."""
+    with ThreadPoolExecutor(max(1, workers)) as pool:
+        return list(pool.map(lambda p: p.fn.lower(*p.args).compile(), programs))
+
+
+def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
+    """`program` run: (final states, metrics) on the host, leading axes [set, seed]."""
+    fn, args = program(train_cfg, env, sets, seeds)
+    return jax.device_get(fn(*args))
+
+
+def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
+    """`train_sets` on one set (None for method=rl): (final states, metrics), leading axis [seed]."""
+    return jax.tree.map(lambda x: x[0], train_sets(train_cfg, env, None if demos is None else [demos], seeds))
+
+
+def run_variant(compiled: Callable, prog: Program, sched, num_sets: int, seeds: int) -> list[dict]:
+    """Run one variant's compiled `program` (all seeds on every set); per set, curves as lists
+    [seed][evaluation]. `seconds` is the whole program's run, compile excluded."""
+    t = time.time()
+    _, metrics = jax.device_get(compiled(*prog.args))
+    seconds = time.time() - t
+    per_eval = lambda x: np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval)
+    results = []
+    for i in range(num_sets):
+        iteration, evaluation = (jax.tree.map(lambda x: x[i], metrics[k]) for k in ("iteration", "eval"))
+        results.append(dict(
+            env_steps=[(e + 1) * sched.iters_per_eval * sched.env_steps_per_iter for e in range(sched.num_evals)],
+            eval_return=np.asarray(evaluation["eval_return"]).tolist(),
+            eval_return_std=np.asarray(evaluation["eval_return_std"]).tolist(),
+            **{k: np.nanmean(per_eval(iteration[k]), axis=2).tolist() for k in ITERATION_STATS if k in iteration},
+            seconds=seconds,
+            sets_in_program=num_sets,
+            env_steps_per_iter=sched.env_steps_per_iter,
+            num_iterations=sched.num_iterations,
+        ))
+    return results
+
+
+class Group(NamedTuple):
+    """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants' files."""
+
+    name: str
+    dir: Path
+    noise_ratio: Optional[float]
+    demos: Demonstrations
+
+
+def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], variants: dict[str, Variant], log=print) -> list[Path]:
+    """Each of `variants` (the selected ones, as `options.resolved_variants` gives them) on the
+    demo set of each noise ratio (None: the env's shipped set), one group directory per set; a variant
+    trains the sets whose file is missing in one program (without demos, `rl`, trains once and
+    its result is written to each), shared with the variants that differ from it only in their
+    weighting (`merge_weightings`). Returns the directories."""
+    _, first_cfg, first_sched = next(iter(variants.values()))
+    env = make_env(cfg.env, first_cfg.env.backend)
+    groups = []
+    for ratio in noise_ratios:
+        name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
+        group_dir = Path(cfg.out) / name
+        group_dir.mkdir(parents=True, exist_ok=True)
+        groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
+    buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
+    for name, (_, train_cfg, sched) in variants.items():
+        for g in groups:
+            if (g.dir / f"{name}.json").exists():
+                log(f"{g.name}/{name}: done before, skipped")
+            else:
+                key = program_key(train_cfg) if cfg.merge_weightings else name
+                buckets.setdefault(key, []).append((name, g))
+    plans = []
+    for runs in buckets.values():
+        _, train_cfg, sched = variants[runs[0][0]]
+        if train_cfg.method.name not in config_lib.DEMO_METHODS:
+            plans.append((runs, sched, False, program(train_cfg, env, None, cfg.seeds)))
+            continue
+        joint = train_cfg.method.name in config_lib.JOINT_METHODS
+        weights = [weight_spec_of(variants[name].train_cfg) for name, _ in runs] if joint else None
+        plans.append((runs, sched, True, program(train_cfg, env, [g.demos for _, g in runs], cfg.seeds, weights)))
+    t = time.time()
+    compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
+    compile_seconds = time.time() - t
+    if plans:
+        log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
+    for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
+        results = run_variant(fn, prog, sched, len(runs) if uses_demos else 1, cfg.seeds)
+        in_program = list(dict.fromkeys(name for name, _ in runs))
+        for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
+            returns, noisy = g.demos.returns(), g.demos.noisy
+            result = dict(
+                result, variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
+                compile_seconds=compile_seconds, programs_compiled_together=len(plans), variants_in_program=in_program,
+                overrides=variants[name].overrides, noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
+                git=git_revision(), demo_return_mean=float(returns.mean()),
+                demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
+                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None,
+            )
+            path = g.dir / f"{name}.json"
+            tmp = path.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(result))
+            tmp.replace(path)
+            final = np.asarray(result["eval_return"])[:, -1]
+            log(
+                f"{g.name}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile excluded; "
+                f"{result['sets_in_program']} set(s) of {', '.join(in_program)} in the program), "
+                f"final eval {final.mean():.1f} ± {final.std():.1f}"
+            )
+    return [g.dir for g in groups]
+

@@ -1,0 +1,80 @@
+"""The noise-identification study's training (`python -m experiments.noise_identification`):
+LfND's per-instance demo weights, their AUROC against the `noisy` flags, and IL on the instances
+grouped by weight.
+
+Imports jax, flax and brax, which take seconds: the CLI imports this module only after its
+options are checked.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from experiments.options import Variant
+from experiments.programs import train_sets, train_seeds
+from lfnd_jax import weighting
+from lfnd_jax.demos import DemoError, Demonstrations, instances, load_demos
+from lfnd_jax.envs import make_env
+from lfnd_jax.provenance import git_revision
+
+
+def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int, max_length: int) -> list[Demonstrations]:
+    """The instances sorted by mean weight (lowest first), cut into `groups` equal sets; each set
+    is packed into the same number of pseudo-trajectories of at most `max_length` instances,
+    padded to one length, so that all sets share one shape (IL uses (s, a) only)."""
+    valid = np.arange(demos.rewards.shape[1])[None, :] < demos.lengths[:, None]
+    obs, actions, rewards = demos.observations[valid], demos.actions[valid], demos.rewards[valid]
+    noisy = np.repeat(demos.noisy, demos.lengths) if demos.noisy is not None else np.zeros(len(obs), bool)
+    splits = np.array_split(np.argsort(mean_weights, kind="stable"), groups)
+    num_pieces = -(-max(len(idx) for idx in splits) // max_length)
+    length = max(-(-len(idx) // num_pieces) for idx in splits)
+    out = []
+    for idx in splits:
+        pieces = np.array_split(idx, num_pieces)
+        pad = lambda x: np.stack([np.concatenate([x[p], np.zeros((length - len(p),) + x.shape[1:], x.dtype)]) for p in pieces])
+        group = Demonstrations.from_arrays(
+            pad(obs), pad(actions), pad(rewards), lengths=[len(p) for p in pieces],
+            meta=dict(mean_weight=float(mean_weights[idx].mean()), noisy_fraction=float(noisy[idx].mean()), size=len(idx)),
+        )
+        out.append(group)
+    return out
+
+
+def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=print) -> dict:
+    """The study's steps 1-3, `seeds` seeds of `runs["lfnd"]` and of `runs["il"]` on each of
+    `groups` weight groups (the CLI's checked configs): the result the CLI writes."""
+    overrides, lfnd_cfg, sched = runs["lfnd"]
+    il_cfg = runs["il"].train_cfg
+    env_name = lfnd_cfg.env.name
+    env = make_env(env_name, lfnd_cfg.env.backend)
+    demos = load_demos(lfnd_cfg.demos or env_name, env.observation_size, env.action_size, sched.episode_length)
+    if demos.noisy is None:
+        raise DemoError(f"the {env_name} set has no `noisy` flags: nothing to identify")
+
+    state, lfnd_metrics = train_seeds(lfnd_cfg, env, demos, seeds)
+    inst = instances(demos, lfnd_cfg.env.discounting)  # the trainer's layout: valid instances first, then padding
+    valid = np.asarray(inst.valid)
+    per_seed = (np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid]  # [S, M]
+    traj_index = np.asarray(inst.traj_index)[valid]
+    auroc = [
+        float(weighting.auroc(weighting.trajectory_means(jnp.asarray(w), traj_index, demos.num_trajectories), ~demos.noisy))
+        for w in per_seed
+    ]
+    log(f"LfND ({lfnd_cfg.method.weighting}): AUROC of per-trajectory mean weights per seed: " + ", ".join(f"{a:.2f}" for a in auroc))
+
+    rows = []
+    weight_groups = instance_groups(demos, per_seed.mean(axis=0), groups, sched.episode_length)
+    _, il_metrics = train_sets(il_cfg, env, weight_groups, seeds)
+    for g, group in enumerate(weight_groups):
+        curves = np.asarray(il_metrics["eval"]["eval_return"][g])  # [S, E]
+        rows.append(dict(group=g + 1, **group.meta, il_mean=curves.mean(axis=1).tolist(), il_max=curves.max(axis=1).tolist(), il_final=curves[:, -1].tolist()))
+        log(f"group {g + 1}/{groups}: mean weight {group.meta['mean_weight']:.3f}, noisy {group.meta['noisy_fraction']:.2f}, IL final {curves[:, -1].mean():.1f}")
+    returns = demos.returns()
+    return dict(
+        env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=overrides, weighting=lfnd_cfg.method.weighting,
+        auroc=auroc, lfnd_final_return=np.asarray(lfnd_metrics["eval"]["eval_return"])[:, -1].tolist(), groups=rows,
+        env_steps=sched.num_iterations * sched.env_steps_per_iter, device=jax.devices()[0].device_kind, git=git_revision(),
+        demo_return_clean=float(returns[~demos.noisy].mean()), demo_return_noisy=float(returns[demos.noisy].mean()),
+    )
