@@ -112,13 +112,22 @@ def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
     return jax.tree.map(lambda x: x[0], train_sets(train_cfg, env, None if demos is None else [demos], seeds))
 
 
+def mean_per_eval(x: np.ndarray) -> np.ndarray:
+    """[seed, eval, iteration] -> [seed, eval]: the mean over an evaluation's iterations of the
+    finite values, NaN where there is none (no episode ended; IL has no rollout at all), without
+    numpy's empty-slice warning."""
+    finite = np.isfinite(x)
+    count = finite.sum(axis=2)
+    return np.where(count > 0, np.where(finite, x, 0.0).sum(axis=2) / np.maximum(count, 1), np.nan)
+
+
 def run_variant(compiled: Callable, prog: Program, sched, num_sets: int, seeds: int) -> list[dict]:
     """Run one variant's compiled `program` (all seeds on every set); per set, curves as lists
     [seed][evaluation]. `seconds` is the whole program's run, compile excluded."""
     t = time.time()
     _, metrics = jax.device_get(compiled(*prog.args))
     seconds = time.time() - t
-    per_eval = lambda x: np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval)
+    per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval))
     results = []
     for i in range(num_sets):
         iteration, evaluation = (jax.tree.map(lambda x: x[i], metrics[k]) for k in ("iteration", "eval"))
@@ -126,7 +135,7 @@ def run_variant(compiled: Callable, prog: Program, sched, num_sets: int, seeds: 
             env_steps=[(e + 1) * sched.iters_per_eval * sched.env_steps_per_iter for e in range(sched.num_evals)],
             eval_return=np.asarray(evaluation["eval_return"]).tolist(),
             eval_return_std=np.asarray(evaluation["eval_return_std"]).tolist(),
-            **{k: np.nanmean(per_eval(iteration[k]), axis=2).tolist() for k in ITERATION_STATS if k in iteration},
+            **{k: per_eval(iteration[k]).tolist() for k in ITERATION_STATS if k in iteration},
             seconds=seconds,
             sets_in_program=num_sets,
             env_steps_per_iter=sched.env_steps_per_iter,

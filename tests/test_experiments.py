@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import jax
@@ -13,6 +14,7 @@ import pytest
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
 from experiments.options import STUDIES, resolved
+from experiments.programs import mean_per_eval
 from experiments.report import report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -31,6 +33,17 @@ def _fake_run(out: Path, name: str, returns: list) -> None:
     evals = [{"env_steps": 100 * (i + 1), "eval_return": r} for i, r in enumerate(returns)]
     summary = dict(env="walker2d", method="lfnd", algo="trpo", seed=0, device="cpu", env_steps=100 * len(returns), train_sps=1234.5, evals=evals)
     (run / "summary.json").write_text(json.dumps(summary))
+
+
+def test_per_evaluation_means_skip_nan_iterations_without_warnings():
+    """A sweep's iteration stats are averaged per evaluation over the finite values; an
+    evaluation with none (IL has no rollout, so no train return) is NaN, and numpy is not asked
+    for an empty mean (its RuntimeWarning used to appear in every IL sweep's log)."""
+    x = np.array([[[1.0, np.nan, 3.0], [np.nan, np.nan, np.nan]], [[4.0, 4.0, 7.0], [np.inf, 2.0, np.nan]]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = mean_per_eval(x)
+    np.testing.assert_array_equal(got, [[2.0, np.nan], [5.0, 2.0]])
 
 
 def test_summarize_tables_final_max_and_curve_mean(tmp_path):
