@@ -86,6 +86,7 @@ class MethodConfig:
     delta: float = 10.0  # the linear form's delta (Eq. 6)
     lam: float = 1.0  # the trade-off lambda of Eq. 1: loss = l_d + lam * l_e
     bootstrap_truncated: bool = False  # lfnd, lfnd_now: Q of a demo cut by the time limit goes on with the critic's V (beyond the paper)
+    normalize_with_demos: bool = False  # lfnd, lfnd_now: observation statistics start from the demo states, as IL's and LbA's do (beyond the paper)
     demo_batch_size: int = 1024  # demo instances per minibatch step (lfnd, lfnd_now; il and lba's BC)
     pretrain_steps: int = 10000  # lba: Adam steps of behaviour cloning before RL
     pofd_lambda: float = 0.1  # pofd: lambda_1 of r' = r - lambda_1 log D(s, a)

@@ -213,7 +213,16 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         disc_params = disc.init(k_disc)
         return state.replace(disc_params=disc_params, disc_opt_state=d_optimizer.init(disc_params), key=key)
 
-    method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd}.get(m.name, lambda state, demos: state)
+    def init_joint(state: TrainState, demos: demos_lib.DemoInstances) -> TrainState:
+        """`normalize_with_demos`: the observation statistics start from the demo states, so that
+        the first rollouts' narrow statistics do not put demo states tens of std away, where the
+        fresh policy's scale sits at its floor and the demo NLL is ~1e7 (inverted_pendulum, seed 2
+        of `experiments/results/table_inverted_pendulum_ppo_cpu_20261217`)."""
+        return state.replace(normalizer=demo_statistics(demos)) if m.normalize_with_demos else state
+
+    method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd, "lfnd": init_joint, "lfnd_now": init_joint}.get(
+        m.name, lambda state, demos: state
+    )
 
     def init(key: jax.Array, demos: Demos = None, weights: Optional[weighting.WeightSpec] = None) -> TrainState:
         """The state before the first iteration; `weights` (lfnd, lfnd_now) replaces the

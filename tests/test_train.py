@@ -96,6 +96,30 @@ def test_bootstrap_truncated_changes_only_the_weights_of_cut_trajectories(pendul
     assert not np.allclose(on[cut], off[cut])
 
 
+def test_normalize_with_demos_starts_the_statistics_from_the_demo_states(pendulum_env, noisy_demos):
+    """`method.normalize_with_demos`: LfND's observation statistics start as the valid demo
+    states' count, mean and variance (by hand with numpy), and the first rollout folds into
+    them; off, they start empty, as brax's do."""
+    valid = np.arange(noisy_demos.observations.shape[1])[None, :] < noisy_demos.lengths[:, None]
+    states = np.asarray(noisy_demos.observations)[valid]
+
+    def stats(on: bool):
+        cfg = compose_config(PENDULUM + ["method=lfnd", f"method.normalize_with_demos={str(on).lower()}"])
+        trainer = make_trainer(cfg, pendulum_env, noisy_demos)
+        state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+        return jax.device_get(state.normalizer), trainer, state
+
+    off, _, _ = stats(False)
+    assert float(off.count) == 0.0
+    on, trainer, state = stats(True)
+    assert float(on.count) == len(states)
+    np.testing.assert_allclose(on.mean, states.mean(axis=0), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(on.m2 / on.count, states.var(axis=0), rtol=1e-4, atol=1e-6)
+    state, _ = jax.jit(trainer.iteration)(state, trainer.demos)
+    rollout_samples = trainer.schedule.env_steps_per_iter
+    assert float(state.normalizer.count) == len(states) + rollout_samples
+
+
 def test_one_training_iteration_is_one_xla_program(pendulum_env, noisy_demos):
     """Rollout, GAE, demo weights and every SGD epoch compile into a single executable."""
     cfg = compose_config(PENDULUM + ["method=lfnd"])

@@ -4,4 +4,5 @@ weighting: linear      # one_zero | linear | log
 delta: 10.0            # linear form: w = max((Q - V) / delta, 0)
 lam: 1.0
 bootstrap_truncated: false  # true: Q of a demo cut by the time limit goes on with V (beyond the paper)
+normalize_with_demos: false  # true: observation statistics start from the demo states (beyond the paper)
 demo_batch_size: 1024
