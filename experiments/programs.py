@@ -113,12 +113,12 @@ def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
 
 
 def mean_per_eval(x: np.ndarray) -> np.ndarray:
-    """[seed, eval, iteration] -> [seed, eval]: the mean over an evaluation's iterations of the
-    finite values, NaN where there is none (no episode ended; IL has no rollout at all), without
-    numpy's empty-slice warning."""
-    finite = np.isfinite(x)
-    count = finite.sum(axis=2)
-    return np.where(count > 0, np.where(finite, x, 0.0).sum(axis=2) / np.maximum(count, 1), np.nan)
+    """[seed, eval, iteration] -> [seed, eval]: `np.nanmean` over an evaluation's iterations (NaN
+    marks an iteration without a value: no episode ended; IL has no rollout at all; an infinite
+    value is kept, as a divergence), NaN where all are NaN, without numpy's empty-slice warning."""
+    present = ~np.isnan(x)
+    count = present.sum(axis=2)
+    return np.where(count > 0, np.where(present, x, 0.0).sum(axis=2) / np.maximum(count, 1), np.nan)
 
 
 def run_variant(compiled: Callable, prog: Program, sched, num_sets: int, seeds: int) -> list[dict]:

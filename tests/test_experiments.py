@@ -36,14 +36,17 @@ def _fake_run(out: Path, name: str, returns: list) -> None:
 
 
 def test_per_evaluation_means_skip_nan_iterations_without_warnings():
-    """A sweep's iteration stats are averaged per evaluation over the finite values; an
-    evaluation with none (IL has no rollout, so no train return) is NaN, and numpy is not asked
-    for an empty mean (its RuntimeWarning used to appear in every IL sweep's log)."""
+    """A sweep's iteration stats are averaged per evaluation as `np.nanmean` does (NaN skipped, an
+    infinite value kept); an evaluation with no value (IL has no rollout, so no train return) is
+    NaN, and numpy is not asked for an empty mean (its RuntimeWarning used to appear in every IL
+    sweep's log)."""
     x = np.array([[[1.0, np.nan, 3.0], [np.nan, np.nan, np.nan]], [[4.0, 4.0, 7.0], [np.inf, 2.0, np.nan]]])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         got = mean_per_eval(x)
-    np.testing.assert_array_equal(got, [[2.0, np.nan], [5.0, 2.0]])
+    np.testing.assert_array_equal(got, [[2.0, np.nan], [5.0, np.inf]])
+    valued = x[:, :1]  # every evaluation has a value: numpy's own nanmean, no warning to avoid
+    np.testing.assert_array_equal(mean_per_eval(valued), np.nanmean(valued, axis=2))
 
 
 def test_summarize_tables_final_max_and_curve_mean(tmp_path):
