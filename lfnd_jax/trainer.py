@@ -220,9 +220,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         of `experiments/results/table_inverted_pendulum_ppo_cpu_20261217`)."""
         return state.replace(normalizer=demo_statistics(demos)) if m.normalize_with_demos else state
 
-    method_init = {"il": init_il, "lba": init_lba, "pofd": init_pofd, "lfnd": init_joint, "lfnd_now": init_joint}.get(
-        m.name, lambda state, demos: state
-    )
+    inits = {"il": init_il, "lba": init_lba, "pofd": init_pofd, **dict.fromkeys(config_lib.JOINT_METHODS, init_joint)}
+    method_init = inits.get(m.name, lambda state, demos: state)
 
     def init(key: jax.Array, demos: Demos = None, weights: Optional[weighting.WeightSpec] = None) -> TrainState:
         """The state before the first iteration; `weights` (lfnd, lfnd_now) replaces the
