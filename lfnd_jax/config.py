@@ -7,6 +7,7 @@ The same `TrainConfig` drives the CLI (`python -m lfnd_jax.train`) and `make_tra
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,16 @@ METHOD_NAMES = ("rl", "lfnd", "lfnd_now", "il", "lba", "pofd")
 DEMO_METHODS = ("lfnd", "lfnd_now", "il", "lba", "pofd")  # methods that need demonstrations
 JOINT_METHODS = ("lfnd", "lfnd_now")  # methods whose policy loss is Eq. 1's l_d + lam * l_e
 WEIGHTINGS = ("one_zero", "linear", "log", "uniform")
+# The `method.*` keys each method reads (its conf/method/*.yaml lists them). Any other key must
+# keep its default, so that a setting the run would ignore is an error rather than a no-op.
+METHOD_KEYS = {
+    "rl": (),
+    "lfnd": ("weighting", "delta", "lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size"),
+    "lfnd_now": ("lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size"),
+    "il": ("demo_batch_size",),
+    "lba": ("pretrain_steps", "demo_batch_size"),
+    "pofd": ("pofd_lambda", "d_steps", "d_learning_rate", "d_hidden_sizes"),
+}
 SIZE_NAMES = ("auto", "tiny", "cpu", "gpu")
 
 
@@ -228,6 +239,31 @@ def check_env(name: str, backend: str, backend_option: str = "env.backend") -> N
         _require(backend in BRAX_BACKENDS, f"{backend_option} '{backend}' is only for {', '.join(TEST_ENV_NAMES)}; env '{name}' runs on {', '.join(BRAX_BACKENDS)}")
 
 
+@functools.lru_cache(maxsize=None)
+def method_defaults(name: str) -> MethodConfig:
+    """The `MethodConfig` that `method=NAME` composes to: the schema's defaults under
+    `conf/method/NAME.yaml`."""
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(MethodConfig), OmegaConf.load(CONF_DIR / "method" / f"{name}.yaml")))
+
+
+def check_method_keys(m: MethodConfig) -> None:
+    """A `ConfigError` for a `method.*` key set away from its default on a method that does not
+    read it (`METHOD_KEYS`), or for `method.delta` set with a weighting other than `linear`."""
+    takes = METHOD_KEYS[m.name]
+    schema, composed = MethodConfig(), method_defaults(m.name)
+    for f in dataclasses.fields(MethodConfig):
+        value = getattr(m, f.name)
+        if f.name == "name" or f.name in takes or value in (getattr(schema, f.name), getattr(composed, f.name)):
+            continue
+        readers = [name for name in METHOD_NAMES if f.name in METHOD_KEYS[name]]
+        reads = ", ".join(f"method.{key}" for key in takes) or "no method.* keys"
+        raise ConfigError(f"method.{f.name} does not apply to method={m.name}, which reads {reads}; method.{f.name} is for method={'/'.join(readers)}")
+    _require(
+        "delta" not in takes or m.weighting == "linear" or m.delta == schema.delta,
+        f"method.delta is the linear weighting's (Eq. 6) and method.weighting is '{m.weighting}': drop method.delta or set method.weighting=linear",
+    )
+
+
 def validate(cfg: TrainConfig) -> None:
     """Check names and numbers before anything compiles; raise `ConfigError` naming the option."""
     check_env(cfg.env.name, cfg.env.backend)
@@ -235,6 +271,7 @@ def validate(cfg: TrainConfig) -> None:
     _one_of(cfg.method.name, METHOD_NAMES, "method")
     _one_of(cfg.method.weighting, WEIGHTINGS, "method.weighting")
     _one_of(cfg.size.name, SIZE_NAMES, "size")
+    check_method_keys(cfg.method)
     m, e, a = cfg.method, cfg.env, cfg.algo
     _require(m.delta > 0, f"method.delta must be > 0, got {m.delta}")
     _require(m.lam >= 0, f"method.lam must be >= 0, got {m.lam}")

@@ -13,6 +13,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+from omegaconf import OmegaConf
 import optax
 import pytest
 from conftest import compiles_of_two_iterations
@@ -29,13 +30,13 @@ from lfnd_jax.weighting import weight_spec
 
 FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 # 600 steps at 320 steps per iteration (size=tiny, unroll 5): 2 iterations, one evaluation.
-SMOKE = PENDULUM + ["num_timesteps=600", "size.num_evals=1", "method.pretrain_steps=50"]
+SMOKE = PENDULUM + ["num_timesteps=600", "size.num_evals=1"]
 METHODS = {
     "rl": ["method=rl"],
     "lfnd": ["method=lfnd", "method.weighting=linear"],
     "lfnd_now": ["method=lfnd_now"],
     "il": ["method=il"],
-    "lba": ["method=lba"],
+    "lba": ["method=lba", "method.pretrain_steps=50"],
     "pofd": ["method=pofd"],
 }
 
@@ -112,20 +113,39 @@ def test_baseline_configs_compose():
 
 
 @pytest.mark.parametrize(
-    "field, value, pattern",
+    "method, field, value, pattern",
     [
-        ("name", "gail", r"unknown method 'gail'; valid: rl, lfnd, lfnd_now, il, lba, pofd"),
-        ("pretrain_steps", -1, r"method\.pretrain_steps must be >= 0"),
-        ("pofd_lambda", -0.1, r"method\.pofd_lambda must be >= 0"),
-        ("d_steps", 0, r"method\.d_steps must be >= 1"),
-        ("d_learning_rate", 0.0, r"method\.d_learning_rate must be > 0"),
-        ("d_hidden_sizes", [], r"method\.d_hidden_sizes must be a non-empty list"),
+        ("pofd", "name", "gail", r"unknown method 'gail'; valid: rl, lfnd, lfnd_now, il, lba, pofd"),
+        ("lba", "pretrain_steps", -1, r"method\.pretrain_steps must be >= 0"),
+        ("pofd", "pofd_lambda", -0.1, r"method\.pofd_lambda must be >= 0"),
+        ("pofd", "d_steps", 0, r"method\.d_steps must be >= 1"),
+        ("pofd", "d_learning_rate", 0.0, r"method\.d_learning_rate must be > 0"),
+        ("pofd", "d_hidden_sizes", [], r"method\.d_hidden_sizes must be a non-empty list"),
+        ("pofd", "pretrain_steps", 5, r"method\.pretrain_steps does not apply to method=pofd, .*; method\.pretrain_steps is for method=lba$"),
+        ("il", "d_steps", 2, r"method\.d_steps does not apply to method=il, which reads method\.demo_batch_size; "),
     ],
 )
-def test_baseline_config_rejects(field, value, pattern):
-    cfg = C.to_train_config(compose_config(["method=pofd"]))
+def test_baseline_config_rejects(method, field, value, pattern):
+    cfg = C.to_train_config(compose_config([f"method={method}"]))
     with pytest.raises(C.ConfigError, match=pattern):
         C.validate(dataclasses.replace(cfg, method=dataclasses.replace(cfg.method, **{field: value})))
+
+
+def test_method_keys_match_the_method_yamls():
+    """Each conf/method/*.yaml sets exactly the keys its method reads (LfND-noW's also pins
+    `weighting: uniform`, which it does not read), and every method key is read by some method."""
+    for name in C.METHOD_NAMES:
+        keys = set(OmegaConf.load(C.CONF_DIR / "method" / f"{name}.yaml")) - {"name"}
+        assert keys - {"weighting"} == set(C.METHOD_KEYS[name]) - {"weighting"}, name
+        assert ("weighting" in keys) == (name in C.JOINT_METHODS), name
+    read = {key for keys in C.METHOD_KEYS.values() for key in keys}
+    assert read == {f.name for f in dataclasses.fields(C.MethodConfig)} - {"name"}
+
+
+def test_method_keys_at_their_defaults_pass_for_every_method():
+    for name in C.METHOD_NAMES:
+        C.check_method_keys(C.MethodConfig(name=name))
+        C.check_method_keys(C.method_defaults(name))
 
 
 @pytest.mark.parametrize("method", ["il", "lba", "pofd"])

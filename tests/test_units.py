@@ -687,7 +687,7 @@ def test_returns_ignores_nonfinite_padding():
 @pytest.fixture(scope="module")
 def lfnd_cfg():
     return C.compose_config(
-        ["env=hopper", "method=lfnd", "method.weighting=log", "method.delta=20", "method.lam=0.5", "seed=3", "num_timesteps=2e6"]
+        ["env=hopper", "method=lfnd", "method.weighting=linear", "method.delta=20", "method.lam=0.5", "seed=3", "num_timesteps=2e6"]
     )
 
 
@@ -697,7 +697,7 @@ def test_compose_config_overrides(lfnd_cfg):
     assert cfg.env.name == "hopper"
     assert cfg.env.discounting == 0.997  # from conf/env/hopper.yaml
     assert cfg.method.name == "lfnd"
-    assert cfg.method.weighting == "log"
+    assert cfg.method.weighting == "linear"
     assert cfg.method.delta == 20.0
     assert cfg.method.lam == 0.5
     assert cfg.method.demo_batch_size == 1024
@@ -826,7 +826,7 @@ def _with(cfg, **parts):
 
 def test_validate_accepts_defaults():
     C.validate(C.TrainConfig())
-    C.validate(_with(C.TrainConfig(), method=dict(lam=0.0)))  # lam = 0 is allowed
+    C.validate(_with(C.TrainConfig(), method=dict(name="lfnd", lam=0.0)))  # lam = 0 is allowed
 
 
 @pytest.mark.parametrize(
@@ -839,10 +839,10 @@ def test_validate_accepts_defaults():
         (dict(env=dict(backend="jax")), r"env\.backend 'jax' is only for cartpole; env 'walker2d' runs on mjx, generalized, positional, spring"),
         (dict(env=dict(name="cartpole")), r"env\.backend 'mjx' is a brax backend; env 'cartpole' is pure JAX: use env\.backend=jax"),
         (dict(size=dict(name="huge")), r"unknown size 'huge'"),
-        (dict(method=dict(delta=0.0)), r"method\.delta must be > 0"),
-        (dict(method=dict(delta=-1.0)), r"method\.delta must be > 0"),
-        (dict(method=dict(lam=-0.1)), r"method\.lam must be >= 0"),
-        (dict(method=dict(demo_batch_size=0)), r"method\.demo_batch_size"),
+        (dict(method=dict(name="lfnd", delta=0.0)), r"method\.delta must be > 0"),
+        (dict(method=dict(name="lfnd", delta=-1.0)), r"method\.delta must be > 0"),
+        (dict(method=dict(name="lfnd", lam=-0.1)), r"method\.lam must be >= 0"),
+        (dict(method=dict(name="lfnd", demo_batch_size=0)), r"method\.demo_batch_size"),
         (dict(env=dict(discounting=0.0)), r"env\.discounting"),
         (dict(algo=dict(gae_lambda=1.5)), r"algo\.gae_lambda"),
         (dict(algo=dict(clip_eps=0.0)), r"algo\.clip_eps"),
