@@ -404,11 +404,16 @@ def compose_checked(overrides: list) -> TrainConfig:
 
 
 def check_overrides(overrides: list) -> TrainConfig:
-    """`compose_checked`, then validated: the size-resolved config and its schedule checked; with
-    `distributed=true`, the unresolved one (the schedule is checked once the processes connect)."""
+    """The CLI's checks: `compose_checked`, validated, the demo file of a method that needs one
+    found, then the size-resolved config's schedule checked; with `distributed=true`, the config
+    unresolved (the schedule is checked once the processes connect)."""
+    from lfnd_jax.demos import demo_file
+
     cfg = compose_checked(overrides)
-    if cfg.distributed:  # size=auto asks jax for the backend, which must wait for the processes to connect
-        validate(cfg)
+    validate(cfg)  # all before size=auto asks jax for the backend, which takes seconds
+    if cfg.method.name in DEMO_METHODS:
+        demo_file(cfg.demos or cfg.env.name)
+    if cfg.distributed:  # the backend must wait for the processes to connect
         return cfg
     cfg, _ = resolve_size(cfg)
     schedule(cfg)

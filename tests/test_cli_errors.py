@@ -32,7 +32,7 @@ CASES = [
     (P + ["method=il", "method.delta=5"], "method.delta does not apply to method=il, which reads method.demo_batch_size; method.delta is for method=lfnd"),
     (P + ["method=rl", "method.normalize_with_demos=true"], "method.normalize_with_demos does not apply to method=rl, which reads no method.* keys; method.normalize_with_demos is for method=lfnd/lfnd_now"),
     (P + ["method=lfnd", "method.weighting=log", "method.delta=20"], "method.delta is the linear weighting's (Eq. 6) and method.weighting is 'log'"),
-    (P + ["size.num_envs=5"], "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)"),
+    (P + ["method=rl", "size.num_envs=5"], "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)"),
     (P + ["num_timesteps=0"], "num_timesteps must be > 0, got 0.0"),
     (P + ["num_timesteps=-1e5"], "num_timesteps must be > 0, got -100000.0"),
     (P + ["size.episode_length=0"], "size.episode_length must be >= 1, got 0"),
@@ -45,10 +45,11 @@ CASES = [
     (P + ["env.discounting=1.5"], "env.discounting must be in (0, 1], got 1.5"),
     (P + ["algo.clip_eps=0"], "algo.clip_eps must be > 0, got 0.0"),
     (P + ["algo=trpo", "algo.max_kl=0"], "algo.max_kl must be > 0, got 0.0"),
-    (P + ["size.num_evals=0"], "size.num_evals must be >= 1, got 0"),
+    (P + ["method=rl", "size.num_evals=0"], "size.num_evals must be >= 1, got 0"),
     (P + ["checkpoint_every=-1"], "checkpoint_every must be >= 0 (0: no checkpoints), got -1"),
     (P + ["keep_checkpoints=0"], "keep_checkpoints must be >= 1, got 0"),
     (P + ["method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
+    (P + ["method=il"], "no shipped demonstration set for env 'cartpole' (looked for "),
     (
         P + ["method=lfnd", "demos={tmp}/no_rewards.npz"],
         "{tmp}/no_rewards.npz: missing field(s) rewards; expected observations, actions, rewards, lengths",
@@ -57,9 +58,9 @@ CASES = [
         P + ["method=lfnd", "demos={tmp}/obs3.npz"],
         "{tmp}/obs3.npz: field 'observations': expected obs size 4 (the env's), found 3",
     ),
-    (P + ["run_dir={tmp}/used"], "{tmp}/used already holds checkpoints: continue that run with resume={tmp}/used"),
+    (P + ["method=rl", "run_dir={tmp}/used"], "{tmp}/used already holds checkpoints: continue that run with resume={tmp}/used"),
     (
-        P + ["distributed=true", "checkpoint_every=0"],
+        P + ["method=rl", "distributed=true", "checkpoint_every=0"],
         "distributed=true could not connect the processes: set JAX_COORDINATOR_ADDRESS (host:port of process 0), "
         "JAX_NUM_PROCESSES and JAX_PROCESS_ID, or launch on a cluster jax detects",
     ),
@@ -71,6 +72,23 @@ CASES = [
         "resume=RUN_DIR takes the run's config from RUN_DIR/config.yaml and no other arguments; drop: seed=3",
     ),
 ]
+
+
+# Caught by `config.check_overrides` before jax is imported: a typo costs an interpreter start.
+BEFORE_JAX = [
+    (["env=cartpole", "method=il", "method.delta=5"], "method.delta does not apply to method=il"),
+    (["env=cartpole", "method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
+    (["env=cartpole", "method=il"], "no shipped demonstration set for env 'cartpole' (looked for "),
+    (["env=cartpole", "method=rl", "size=tiny", "size.num_envs=5"], "size.num_envs (5) must divide"),
+]
+
+
+@pytest.mark.parametrize("args, message", BEFORE_JAX, ids=[" ".join(args) for args, _ in BEFORE_JAX])
+def test_config_errors_come_before_jax_is_imported(args, message):
+    code = f"import sys; from lfnd_jax.train import main; code = main({args!r}); print(code, 'jax' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.stdout.split() == ["2", "False"], out.stderr
+    assert out.stderr.startswith(f"error: {message}") and out.stderr.count("\n") == 1, out.stderr
 
 
 def bad_files(tmp: Path) -> None:

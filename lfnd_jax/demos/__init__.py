@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from lfnd_jax import lazy
-from lfnd_jax.config import ConfigError
+from lfnd_jax.config import ENV_NAMES, TEST_ENV_NAMES, ConfigError
 
 DATA_DIR = Path(__file__).parents[1] / "data" / "demos"
 POLICY_DIR = Path(__file__).parents[1] / "data" / "policies"
@@ -35,6 +35,24 @@ _DATASET_NAMES = (
 
 class DemoError(ConfigError):
     """A demonstration set that cannot be used; the message names the source and the field."""
+
+
+def demo_file(name_or_path: str | Path) -> Path:
+    """The file `demos=NAME_OR_PATH` names: a path that exists, else an env's shipped set
+    (`DemoError` if neither is there). Needs no jax, so the CLI checks it first."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    if str(name_or_path) not in ENV_NAMES + TEST_ENV_NAMES:
+        raise DemoError(f"demos '{name_or_path}' is neither a file nor an env name ({', '.join(ENV_NAMES)})")
+    path = DATA_DIR / f"{name_or_path}.npz"
+    if not path.exists():
+        pending = "" if str(name_or_path) in TEST_ENV_NAMES else " yet"  # a test env never ships one
+        raise DemoError(
+            f"no shipped demonstration set for env '{name_or_path}'{pending} (looked for {path}); "
+            "pass demos=PATH to your own .npz, or use method=rl"
+        )
+    return path
 
 
 def check_generation(num_trajectories: int, noise_ratio: float, episode_length: int) -> None:

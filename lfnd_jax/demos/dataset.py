@@ -18,8 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from lfnd_jax.config import ENV_NAMES, TEST_ENV_NAMES
-from lfnd_jax.demos import DATA_DIR, DemoError
+from lfnd_jax.demos import DemoError, demo_file
 
 REQUIRED = ("observations", "actions", "rewards", "lengths")
 
@@ -229,19 +228,7 @@ def load_demos(
 
     Pass the env's `obs_size`, `action_size` and episode length to check compatibility too.
     """
-    path = Path(name_or_path)
-    if str(name_or_path) in ENV_NAMES + TEST_ENV_NAMES and not path.exists():
-        path = DATA_DIR / f"{name_or_path}.npz"
-        if not path.exists():
-            pending = "" if str(name_or_path) in TEST_ENV_NAMES else " yet"  # a test env never ships one
-            raise DemoError(
-                f"no shipped demonstration set for env '{name_or_path}'{pending} (looked for {path}); "
-                "pass demos=PATH to your own .npz, or use method=rl"
-            )
-    elif not path.exists():
-        raise DemoError(
-            f"demos '{name_or_path}' is neither a file nor an env name ({', '.join(ENV_NAMES)})"
-        )
+    path = demo_file(name_or_path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
