@@ -79,9 +79,9 @@ def test_every_env_ships_a_set_and_its_policies(env_name):
 
 def test_an_env_without_a_shipped_set_is_one_clear_error(monkeypatch, tmp_path):
     """What an install missing an env's set (humanoidstandup's, today) says, whichever env."""
-    import lfnd_jax.demos.dataset as dataset
+    import lfnd_jax.demos
 
-    monkeypatch.setattr(dataset, "DATA_DIR", tmp_path)
+    monkeypatch.setattr(lfnd_jax.demos, "DATA_DIR", tmp_path)
     with pytest.raises(DemoError, match=r"^no shipped demonstration set for env 'walker2d' yet \(looked for .*walker2d.npz\); pass demos=PATH"):
         load_demos("walker2d")
 

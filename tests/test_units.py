@@ -649,7 +649,7 @@ def test_load_demos_pickled_object_rejected(tmp_path):
 
 
 def test_load_demos_no_shipped_set(tmp_path, monkeypatch):
-    monkeypatch.setattr(D.dataset, "DATA_DIR", tmp_path / "no_data")
+    monkeypatch.setattr(D, "DATA_DIR", tmp_path / "no_data")
     monkeypatch.chdir(tmp_path)  # no file named 'walker2d' in the cwd
     with pytest.raises(DemoError, match=r"no shipped demonstration set for env 'walker2d'.*demos=PATH"):
         D.load_demos("walker2d")
