@@ -59,7 +59,7 @@ def test_default_env_walker2d_mjx_starts(tmp_path):
         (["method=lfnd", "method.weighting=bogus"], "unknown method.weighting 'bogus'; valid: one_zero, linear, log, uniform"),
         (["method=lfnd", "method.delta=0"], "method.delta must be > 0, got 0.0"),
         (["method=lfnd", "method.lam=-1"], "method.lam must be >= 0, got -1.0"),
-        (["size.num_envs=3"], "size.num_envs (3) must divide size.batch_size * size.num_minibatches (64)"),
+        (["method=rl", "size.num_envs=3"], "size.num_envs (3) must divide size.batch_size * size.num_minibatches (64)"),
         (["method=lfnd", "demos=walker2d"], "walker2d.npz: field 'observations': expected obs size 4 (the env's), found 17"),
         (["method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
     ],
