@@ -107,7 +107,18 @@ def resolved_variants(env: str, algo: str, trainer_overrides: list[str], variant
     resolved: all are checked before anything is built (jax is imported only where `size=auto`
     asks it for the device)."""
     base = [f"env={env}", f"algo={algo}", *trainer_overrides]
-    return {name: Variant(base + own, *resolved(base + own)) for name, own in variants.items()}
+    out, errors = {}, {}
+    for name, own in variants.items():
+        try:
+            out[name] = Variant(base + own, *resolved(base + own))
+        except config_lib.ConfigError as err:
+            errors[name] = err
+    if len(errors) == len(variants):  # the same overrides fail for every variant: no name to add
+        raise next(iter(errors.values()))
+    if errors:  # the trainer overrides clash with some variants' own (a method key another method reads)
+        name, err = next(iter(errors.items()))
+        raise config_lib.ConfigError(f"variant {name} ({' '.join(variants[name])}): {err}") from None
+    return out
 
 
 def run_cli(body: Callable[[], None]) -> int:

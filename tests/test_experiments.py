@@ -86,6 +86,18 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
             ["env=cartpole", "--", "size=tiny", "size.num_envs=5"],
             "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)",
         ),
+        (
+            "experiments.sweep",
+            ["study=weighting", "variants=linear10,log", "env=cartpole", "--", "size=tiny", "method.lam=0.5", "method.delta=20"],
+            "variant log (method=lfnd method.weighting=log): method.delta is the linear weighting's (Eq. 6) "
+            "and method.weighting is 'log': drop method.delta or set method.weighting=linear",
+        ),
+        (
+            "experiments.sweep",
+            ["study=weighting", "env=cartpole", "--", "size=tiny", "method.delta=20"],
+            "variant rl (method=rl): method.delta does not apply to method=rl, which reads no method.* keys; "
+            "method.delta is for method=lfnd",
+        ),
         ("experiments.noise_ratio", ["ratios=0,a"], "ratios must be a comma list of numbers, got '0,a'"),
         ("experiments.noise_ratio", ["variants=rl,il"], "variants must include lfnd (the study compares LfND with the others)"),
         ("experiments.noise_ratio", ["variants=rl,lfnd,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
