@@ -102,6 +102,22 @@ def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.S
     return train_cfg, config_lib.schedule(train_cfg)
 
 
+def _override_key(override: str) -> str:
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def _check_no_clash(trainer_overrides: list[str], name: str, own: list[str]) -> None:
+    """A `ConfigError` for a trainer override that a variant's own overrides would replace
+    (`-- method.delta=20` under the weighting study's linear10, which sets `method.delta=10`)."""
+    own_by_key = {_override_key(o): o for o in own}
+    for override in trainer_overrides:
+        mine = own_by_key.get(_override_key(override))
+        if mine is not None and mine != override:
+            raise config_lib.ConfigError(
+                f"trainer override {override} would be replaced by variant {name}'s own {mine}: drop it, or leave {name} out (variants=)"
+            )
+
+
 def resolved_variants(env: str, algo: str, trainer_overrides: list[str], variants: dict[str, list[str]]) -> dict[str, Variant]:
     """Each of `variants` (name -> its own overrides) on `env` and `algo` with `trainer_overrides`,
     resolved: all are checked before anything is built (jax is imported only where `size=auto`
@@ -109,6 +125,7 @@ def resolved_variants(env: str, algo: str, trainer_overrides: list[str], variant
     base = [f"env={env}", f"algo={algo}", *trainer_overrides]
     out, errors = {}, {}
     for name, own in variants.items():
+        _check_no_clash(trainer_overrides, name, own)
         try:
             out[name] = Variant(base + own, *resolved(base + own))
         except config_lib.ConfigError as err:

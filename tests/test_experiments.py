@@ -88,15 +88,20 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ),
         (
             "experiments.sweep",
-            ["study=weighting", "variants=linear10,log", "env=cartpole", "--", "size=tiny", "method.lam=0.5", "method.delta=20"],
+            ["study=weighting", "variants=linear20,log", "env=cartpole", "--", "size=tiny", "method.delta=20"],
             "variant log (method=lfnd method.weighting=log): method.delta is the linear weighting's (Eq. 6) "
             "and method.weighting is 'log': drop method.delta or set method.weighting=linear",
         ),
         (
             "experiments.sweep",
-            ["study=weighting", "env=cartpole", "--", "size=tiny", "method.delta=20"],
-            "variant rl (method=rl): method.delta does not apply to method=rl, which reads no method.* keys; "
-            "method.delta is for method=lfnd",
+            ["study=weighting", "variants=linear10,linear20", "env=cartpole", "--", "size=tiny", "method.delta=20"],
+            "trainer override method.delta=20 would be replaced by variant linear10's own method.delta=10: drop it, or leave linear10 out (variants=)",
+        ),
+        (
+            "experiments.sweep",
+            ["variants=rl,lfnd_now,lfnd", "env=cartpole", "--", "size=tiny", "method.lam=0.5"],
+            "variant rl (method=rl): method.lam does not apply to method=rl, which reads no method.* keys; "
+            "method.lam is for method=lfnd/lfnd_now",
         ),
         ("experiments.noise_ratio", ["ratios=0,a"], "ratios must be a comma list of numbers, got '0,a'"),
         ("experiments.noise_ratio", ["variants=rl,il"], "variants must include lfnd (the study compares LfND with the others)"),
