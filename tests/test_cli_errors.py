@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fresh_main import run_main
 from overrides import PENDULUM
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,10 +86,9 @@ BEFORE_JAX = [
 
 @pytest.mark.parametrize("args, message", BEFORE_JAX, ids=[" ".join(args) for args, _ in BEFORE_JAX])
 def test_config_errors_come_before_jax_is_imported(args, message):
-    code = f"import sys; from lfnd_jax.train import main; code = main({args!r}); print(code, 'jax' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert out.stdout.split() == ["2", "False"], out.stderr
-    assert out.stderr.startswith(f"error: {message}") and out.stderr.count("\n") == 1, out.stderr
+    stdout, stderr = run_main("lfnd_jax.train", args, ROOT)
+    assert stdout == ["2", "False"], stderr
+    assert stderr.startswith(f"error: {message}") and stderr.count("\n") == 1, stderr
 
 
 def bad_files(tmp: Path) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fresh_main import run_main
 from overrides import PENDULUM
 
 from lfnd_jax import load_demos
@@ -181,9 +182,7 @@ def test_cli_rejects_bad_noise_ratio(policies, tmp_path):
 )
 def test_cli_checks_its_options_before_loading_jax(tmp_path, args, message):
     """A typo costs an interpreter start, not jax's and the env's imports: one line, exit code 2."""
-    code = f"import sys; from lfnd_jax.demos.__main__ import main; code = main({args!r}); print(code, 'jax' in sys.modules)"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
-    assert out.stdout.split() == ["2", "False"], out.stderr
-    assert out.stderr == f"error: {message}\n"
+    stdout, stderr = run_main("lfnd_jax.demos.__main__", args, tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert stdout == ["2", "False"], stderr
+    assert stderr == f"error: {message}\n"
     assert not list(tmp_path.iterdir())

@@ -10,6 +10,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from fresh_main import run_main
 
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
@@ -117,10 +118,9 @@ def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module
     """A typo, in a script's options or in the trainer's overrides after `--`, costs an
     interpreter start, not jax's and brax's imports: one line, exit code 2, nothing written."""
     argv = [f"out={tmp_path}", *args]
-    code = f"import sys; from {module} import main; code = main({argv!r}); print(code, 'jax' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert out.stdout.split() == ["2", "False"], out.stderr
-    assert out.stderr == f"error: {message}\n"
+    stdout, stderr = run_main(module, argv, ROOT)
+    assert stdout == ["2", "False"], stderr
+    assert stderr == f"error: {message}\n"
     assert not list(tmp_path.iterdir())
 
 
