@@ -6,7 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from overrides import PENDULUM
 
 from lfnd_jax import save_demos
@@ -51,24 +50,6 @@ def test_default_env_walker2d_mjx_starts(tmp_path):
     assert "env=walker2d (mjx)" in out.stdout and "method=lfnd" in out.stdout and "[eval 1/1]" in out.stdout
     assert "demos: 10 trajectories" in out.stdout
     assert (tmp_path / "metrics.csv").exists()
-
-
-@pytest.mark.parametrize(
-    "args, message",
-    [
-        (["method=lfnd", "method.weighting=bogus"], "unknown method.weighting 'bogus'; valid: one_zero, linear, log, uniform"),
-        (["method=lfnd", "method.delta=0"], "method.delta must be > 0, got 0.0"),
-        (["method=lfnd", "method.lam=-1"], "method.lam must be >= 0, got -1.0"),
-        (["method=rl", "size.num_envs=3"], "size.num_envs (3) must divide size.batch_size * size.num_minibatches (64)"),
-        (["method=lfnd", "demos=walker2d"], "walker2d.npz: field 'observations': expected obs size 4 (the env's), found 17"),
-        (["method=lfnd", "demos=/nonexistent/demos.npz"], "demos '/nonexistent/demos.npz' is neither a file nor an env name"),
-    ],
-)
-def test_bad_input_is_one_clear_line(tmp_path, args, message):
-    out = cli(*PENDULUM, *args, f"run_dir={tmp_path}")
-    assert out.returncode == 2, (out.stdout, out.stderr)
-    assert message in out.stderr
-    assert "Traceback" not in out.stderr
 
 
 def test_train_return_text_says_when_no_episode_ended():

@@ -55,6 +55,7 @@ CASES = [
         P + ["method=lfnd", "demos={tmp}/no_rewards.npz"],
         "{tmp}/no_rewards.npz: missing field(s) rewards; expected observations, actions, rewards, lengths",
     ),
+    (P + ["method=lfnd", "demos=walker2d"], "walker2d.npz: field 'observations': expected obs size 4 (the env's), found 17"),
     (
         P + ["method=lfnd", "demos={tmp}/obs3.npz"],
         "{tmp}/obs3.npz: field 'observations': expected obs size 4 (the env's), found 3",
