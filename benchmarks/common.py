@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
+from lfnd_jax.provenance import git_revision
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -105,8 +107,6 @@ def metadata() -> dict:
     from importlib import metadata as md
 
     import jax
-
-    from lfnd_jax.provenance import git_revision
 
     versions = {"python": platform.python_version()}
     for dist in ("jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax"):
@@ -351,6 +351,7 @@ def machine_line(meta: dict) -> str:
 
 def main(module: Any, name: str, argv: Optional[Sequence[str]] = None) -> int:
     """Parse settings, run `module.run`, write out/<name>.json and .md, print the markdown."""
+    git_revision()  # fixed now, so that the files name the code the run started with
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         settings = parse_settings(argv, module.PRESETS, name)

@@ -107,6 +107,7 @@ def summary(c: dict) -> str:
 
 
 def main(argv=None) -> int:
+    git_revision()  # fixed now, so that the files name the code the run started with
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         s = common.parse_settings(argv, PRESETS, "run_all")

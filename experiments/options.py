@@ -13,6 +13,7 @@ from typing import Any, Callable, NamedTuple, Optional
 
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import DemoError
+from lfnd_jax.provenance import git_revision
 
 # The paper's Table 1-2 columns and its weighting study (Section 4.4), as trainer overrides.
 STUDIES = {
@@ -139,7 +140,9 @@ def resolved_variants(env: str, algo: str, trainer_overrides: list[str], variant
 
 
 def run_cli(body: Callable[[], None]) -> int:
-    """Run a script's `body`; a user error (config or demo file) is one line on stderr, exit 2."""
+    """Run a script's `body`; a user error (config or demo file) is one line on stderr, exit 2.
+    The git revision is fixed first: a commit that lands during a long study does not relabel it."""
+    git_revision()
     try:
         body()
     except (config_lib.ConfigError, DemoError) as err:

@@ -7,7 +7,7 @@ SPS counts training time only (like brax's `training/sps`); evaluation is timed 
 chunks it prints a progress line and writes the run directory:
 `config.yaml` (resolved), `metrics.csv` (one row per iteration), `final_params.msgpack`,
 `final_policy.msgpack` (a policy file, `lfnd_jax.policy_io`),
-`summary.json` (schedule, timings, eval curve) and `learning_curve.png`.
+`summary.json` (schedule, timings, eval curve, device, git revision) and `learning_curve.png`.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax.demos import Demonstrations, load_demos
 from lfnd_jax.envs import make_env
 from lfnd_jax.policy_io import save_policy
+from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import Trainer, TrainState, make_trainer
 
 
@@ -108,7 +109,7 @@ def resolve_demos(cfg: config_lib.TrainConfig, env) -> Optional[Demonstrations]:
 
 def policy_meta(summary: dict, **extra) -> dict:
     """What a policy file needs to rebuild its network (from a run's summary), plus provenance."""
-    keys = ("env", "backend", "obs_size", "action_size", "method", "algo", "seed", "device")
+    keys = ("env", "backend", "obs_size", "action_size", "method", "algo", "seed", "device", "git")
     return dict(hidden_sizes=list(summary["schedule"]["policy_hidden_sizes"]), **{k: summary[k] for k in keys}, **extra)
 
 
@@ -176,6 +177,7 @@ def run(
     every process saves and restores them (`checkpoint`).
     """
     cfg = config_lib.to_train_config(cfg)
+    git_revision()  # the code the run starts with (`provenance.git_revision` keeps the first answer)
     processes_note = parallel.initialize_distributed() if cfg.distributed else None
     cfg, size_note = config_lib.resolve_size(cfg)
     config_lib.schedule(cfg)  # validate before anything is built or compiled
@@ -371,6 +373,7 @@ def _loop(
         "algo": cfg.algo.name,
         "seed": cfg.seed,
         "device": jax.devices()[0].device_kind,
+        "git": git_revision(),
         "num_devices": 1 if shardings is None else len(jax.tree.leaves(shardings)[0].mesh.devices.flat),
         "schedule": dataclasses.asdict(sched),
         "env_steps": total_steps,

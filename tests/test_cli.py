@@ -1,6 +1,7 @@
 """`python -m lfnd_jax.train` as a user runs it: progress, run directory, clear errors."""
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -9,6 +10,7 @@ from pathlib import Path
 from overrides import PENDULUM
 
 from lfnd_jax import save_demos
+from lfnd_jax.provenance import git_revision
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,6 +42,7 @@ def test_lfnd_run_prints_progress_and_writes_run_directory(tmp_path, noisy_demos
     assert len(rows) == 64 and rows[-1]["env_steps"] == str(64 * 320)
     assert rows[-1]["eval_return"] != "" and rows[0]["eval_return"] == ""
     assert "method:\n  name: lfnd" in (run_dir / "config.yaml").read_text().replace("\r", "")
+    assert json.loads((run_dir / "summary.json").read_text())["git"] == git_revision()
 
 
 def test_default_env_walker2d_mjx_starts(tmp_path):

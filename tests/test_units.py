@@ -903,3 +903,16 @@ def test_cartpole_has_brax_inverted_pendulums_interface():
     with pytest.raises(ConfigError, match=r"env\.backend 'generalized' is a brax backend; env 'cartpole' is pure JAX"):
         make_env("cartpole", "generalized")
     assert C.to_train_config(C.compose_config(["env=cartpole"])).env.backend == "jax"
+
+
+def test_git_revision_is_fixed_at_the_first_call(monkeypatch):
+    from lfnd_jax.provenance import git_revision
+
+    git_revision.cache_clear()
+    try:
+        monkeypatch.setenv("LFND_GIT_REVISION", "abc1234")
+        assert git_revision() == "abc1234"
+        monkeypatch.setenv("LFND_GIT_REVISION", "def5678")  # as a commit landing mid-run would
+        assert git_revision() == "abc1234"
+    finally:
+        git_revision.cache_clear()
