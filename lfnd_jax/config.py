@@ -27,6 +27,7 @@ METHOD_NAMES = ("rl", "lfnd", "lfnd_now", "il", "lba", "pofd")
 DEMO_METHODS = ("lfnd", "lfnd_now", "il", "lba", "pofd")  # methods that need demonstrations
 JOINT_METHODS = ("lfnd", "lfnd_now")  # methods whose policy loss is Eq. 1's l_d + lam * l_e
 WEIGHTINGS = ("one_zero", "linear", "log", "uniform")
+POLICY_SCALES = ("state", "learned")  # networks.policy_mlp
 # The `method.*` keys each method reads (its conf/method/*.yaml lists them). Any other key must
 # keep its default, so that a setting the run would ignore is an error rather than a no-op.
 METHOD_KEYS = {
@@ -86,6 +87,7 @@ class AlgoConfig:
     kl_on_demos: bool = True  # TRPO's trust region also covers the demo states (lfnd, lfnd_now)
     value_learning_rate: float = 1e-3  # TRPO's critic Adam (PPO uses env.learning_rate)
     value_epochs: int = 10  # TRPO's critic epochs of size.num_minibatches (PPO: env.num_updates_per_batch)
+    policy_scale: str = "state"  # the policy Gaussian's scale: "state" (a network output, brax's) | "learned" (one vector for all states, OpenAI baselines')
 
 
 @dataclass
@@ -270,6 +272,7 @@ def validate(cfg: TrainConfig) -> None:
     _one_of(cfg.algo.name, ALGO_NAMES, "algo")
     _one_of(cfg.method.name, METHOD_NAMES, "method")
     _one_of(cfg.method.weighting, WEIGHTINGS, "method.weighting")
+    _one_of(cfg.algo.policy_scale, POLICY_SCALES, "algo.policy_scale")
     _one_of(cfg.size.name, SIZE_NAMES, "size")
     check_method_keys(cfg.method)
     m, e, a = cfg.method, cfg.env, cfg.algo

@@ -21,7 +21,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax import normalize as norm
 from lfnd_jax.demos import DemoError, collect
 from lfnd_jax.envs import make_env
-from lfnd_jax.networks import MLP
+from lfnd_jax.networks import policy_mlp
 from lfnd_jax.policy_io import Policy, load_policy
 
 
@@ -55,7 +55,7 @@ def load_run_policy(run_dir: Path, step: Optional[int] = None) -> tuple[Policy, 
     hidden = config_lib.schedule(cfg).policy_hidden_sizes
     stats = norm.RunningStats(**{k: jnp.asarray(v) for k, v in raw["normalizer"].items()})
     params = jax.tree.map(jnp.asarray, raw["params"]["policy"])
-    policy = Policy(MLP(tuple(hidden), 2 * env.action_size), params, stats, {"checkpoint": step})
+    policy = Policy(policy_mlp(hidden, env.action_size, cfg.algo.policy_scale), params, stats, {"checkpoint": step})
     return policy, cfg, env, str(checkpoint.directory(run_dir) / str(step))
 
 

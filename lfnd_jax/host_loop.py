@@ -107,9 +107,26 @@ def resolve_demos(cfg: config_lib.TrainConfig, env) -> Optional[Demonstrations]:
     return load_demos(cfg.demos or cfg.env.name, env.observation_size, env.action_size, episode_length)
 
 
+def run_identity(cfg: config_lib.TrainConfig, env: Env) -> dict:
+    """The head of a run's `summary.json` (training's and the expert runs'): what was trained, on
+    what and by which code; `policy_meta` copies it into policy files."""
+    return dict(
+        env=cfg.env.name,
+        backend=cfg.env.backend,
+        obs_size=env.observation_size,
+        action_size=env.action_size,
+        policy_scale=cfg.algo.policy_scale,
+        method=cfg.method.name,
+        algo=cfg.algo.name,
+        seed=cfg.seed,
+        device=jax.devices()[0].device_kind,
+        git=git_revision(),
+    )
+
+
 def policy_meta(summary: dict, **extra) -> dict:
     """What a policy file needs to rebuild its network (from a run's summary), plus provenance."""
-    keys = ("env", "backend", "obs_size", "action_size", "method", "algo", "seed", "device", "git")
+    keys = ("env", "backend", "obs_size", "action_size", "policy_scale", "method", "algo", "seed", "device", "git")
     return dict(hidden_sizes=list(summary["schedule"]["policy_hidden_sizes"]), **{k: summary[k] for k in keys}, **extra)
 
 
@@ -365,15 +382,7 @@ def _loop(
         f"{eval_time:.1f} s evaluating, {time.time() - t0:.1f} s in all"
     )
     summary = {
-        "env": cfg.env.name,
-        "backend": cfg.env.backend,
-        "obs_size": env.observation_size,
-        "action_size": env.action_size,
-        "method": cfg.method.name,
-        "algo": cfg.algo.name,
-        "seed": cfg.seed,
-        "device": jax.devices()[0].device_kind,
-        "git": git_revision(),
+        **run_identity(cfg, env),
         "num_devices": 1 if shardings is None else len(jax.tree.leaves(shardings)[0].mesh.devices.flat),
         "schedule": dataclasses.asdict(sched),
         "env_steps": total_steps,

@@ -13,19 +13,41 @@ import jax.numpy as jnp
 from flax import struct
 
 from lfnd_jax import normalize as norm
+from lfnd_jax.config import POLICY_SCALES
 from lfnd_jax.distributions import loc_scale
 
 
 class MLP(nn.Module):
+    """Dense layers with `activation` between them. With `constant_outputs = k`, the last k of the
+    `out_size` outputs are learned constants, the same for every input: the policy's
+    state-independent scale (`policy_mlp`); k = 0 has no such parameter, so the two kinds of
+    policy file differ only by it."""
+
     hidden_sizes: Sequence[int]
     out_size: int
     activation: Callable = nn.swish
+    constant_outputs: int = 0
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for size in self.hidden_sizes:
             x = self.activation(nn.Dense(size, kernel_init=nn.initializers.lecun_uniform())(x))
-        return nn.Dense(self.out_size, kernel_init=nn.initializers.lecun_uniform())(x)
+        out = nn.Dense(self.out_size - self.constant_outputs, kernel_init=nn.initializers.lecun_uniform())(x)
+        if not self.constant_outputs:
+            return out
+        constant = self.param("constant_outputs", nn.initializers.zeros, (self.constant_outputs,))
+        return jnp.concatenate([out, jnp.broadcast_to(constant, out.shape[:-1] + constant.shape)], axis=-1)
+
+
+def policy_mlp(hidden_sizes: Sequence[int], action_size: int, scale: str = "state") -> MLP:
+    """The policy network: [..., 2 * action_size] outputs, the pre-squash Gaussian's loc then its
+    raw scale (`distributions.loc_scale`). `scale="state"` (brax's): the raw scale is an output
+    of the network, like the loc. `"learned"` (OpenAI baselines'): one learned vector for every
+    state, so no state, however far from the observation statistics, gets a tiny scale and a
+    huge demo NLL (see `experiments/results/table_inverted_pendulum_ppo_cpu_20261217/`)."""
+    if scale not in POLICY_SCALES:
+        raise ValueError(f"unknown policy scale '{scale}'; valid: {', '.join(POLICY_SCALES)}")
+    return MLP(tuple(hidden_sizes), 2 * action_size, constant_outputs=action_size if scale == "learned" else 0)
 
 
 @struct.dataclass
@@ -56,9 +78,11 @@ class Networks:
         return self.value.apply(params.value, norm.normalize(stats, obs))[..., 0]
 
 
-def make_networks(obs_size: int, action_size: int, policy_hidden: Sequence[int], value_hidden: Sequence[int]) -> Networks:
+def make_networks(
+    obs_size: int, action_size: int, policy_hidden: Sequence[int], value_hidden: Sequence[int], policy_scale: str = "state"
+) -> Networks:
     return Networks(
-        policy=MLP(tuple(policy_hidden), 2 * action_size),
+        policy=policy_mlp(policy_hidden, action_size, policy_scale),
         value=MLP(tuple(value_hidden), 1),
         obs_size=obs_size,
     )

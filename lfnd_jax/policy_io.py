@@ -19,7 +19,7 @@ from flax import serialization
 from lfnd_jax import normalize as norm
 from lfnd_jax.demos import DemoError
 from lfnd_jax.distributions import loc_scale, sample
-from lfnd_jax.networks import MLP
+from lfnd_jax.networks import MLP, policy_mlp
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ def load_policy(path: Union[str, Path]) -> Policy:
     try:
         payload = serialization.msgpack_restore(path.read_bytes())
         meta = json.loads(payload["meta"])
-        module = MLP(tuple(meta["hidden_sizes"]), 2 * int(meta["action_size"]))
+        module = policy_mlp(meta["hidden_sizes"], int(meta["action_size"]), meta.get("policy_scale", "state"))
         stats = payload["normalizer"]
         normalizer = norm.RunningStats(*(jnp.asarray(np.asarray(stats[k], np.float32)) for k in ("count", "mean", "m2")))
         params = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), payload["policy"])

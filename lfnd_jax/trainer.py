@@ -163,7 +163,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     bound = None if demos is None or m.name not in config_lib.DEMO_METHODS else instances(demos)
     form = weighting.method_form(m)
 
-    networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes)
+    networks = make_networks(env.observation_size, env.action_size, sched.policy_hidden_sizes, sched.value_hidden_sizes, a.policy_scale)
     # TRPO's Adam trains the critic only, at its own step size; PPO's trains both networks.
     optimizer = optax.adam(a.value_learning_rate if a.name == "trpo" else e.learning_rate)
     if a.max_grad_norm:

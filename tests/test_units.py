@@ -396,6 +396,37 @@ def test_loc_scale():
     assert float(small[0]) >= dist.MIN_STD
 
 
+def test_learned_policy_scale_is_one_vector_for_every_state():
+    from lfnd_jax.networks import policy_mlp
+
+    state_net, learned_net = policy_mlp((8,), 2, "state"), policy_mlp((8,), 2, "learned")
+    obs = jnp.asarray([[0.0, 0.0, 0.0], [30.0, -30.0, 5.0]])  # the second far outside any statistics
+    p_state, p_learned = state_net.init(jax.random.key(0), obs), learned_net.init(jax.random.key(0), obs)
+    # the learned kind has the state kind's layers (its last one half as wide) plus the vector
+    assert set(p_learned["params"]) == set(p_state["params"]) | {"constant_outputs"}
+    assert p_learned["params"]["Dense_1"]["kernel"].shape == (8, 2) and p_state["params"]["Dense_1"]["kernel"].shape == (8, 4)
+    loc, scale = dist.loc_scale(learned_net.apply(p_learned, obs))
+    assert loc.shape == scale.shape == (2, 2) and float(jnp.abs(loc[0] - loc[1]).max()) > 0
+    np.testing.assert_allclose(scale, np.full((2, 2), math.log(2) + dist.MIN_STD), **F32)  # softplus(0) + MIN_STD
+    with pytest.raises(ValueError, match="unknown policy scale 'tanh'; valid: state, learned"):
+        policy_mlp((8,), 2, "tanh")
+
+
+def test_policy_file_keeps_the_policy_scale(tmp_path):
+    from lfnd_jax.networks import policy_mlp
+    from lfnd_jax.policy_io import load_policy, save_policy
+
+    net = policy_mlp((8,), 2, "learned")
+    params = net.init(jax.random.key(1), jnp.zeros((1, 3)))
+    params["params"]["constant_outputs"] = jnp.asarray([0.5, -2.0])
+    stats = norm.update(norm.init(3), jnp.asarray([[1.0, 2.0, 3.0], [0.0, 1.0, -1.0]]))
+    path = save_policy(tmp_path / "p.msgpack", params, stats, dict(obs_size=3, action_size=2, hidden_sizes=[8], policy_scale="learned"))
+    policy, obs = load_policy(path), jnp.asarray([[0.3, -0.2, 4.0]])
+    expected = dist.loc_scale(net.apply(params, norm.normalize(stats, obs)))
+    for got, want in zip(policy.dist(obs), expected):
+        np.testing.assert_allclose(got, want, **F32)
+
+
 # ----------------------------------------------------------------------------------------------
 # 7. bc_loss, joint_loss, value_loss
 # ----------------------------------------------------------------------------------------------
@@ -846,6 +877,7 @@ def test_validate_accepts_defaults():
         (dict(env=dict(discounting=0.0)), r"env\.discounting"),
         (dict(algo=dict(gae_lambda=1.5)), r"algo\.gae_lambda"),
         (dict(algo=dict(clip_eps=0.0)), r"algo\.clip_eps"),
+        (dict(algo=dict(policy_scale="tanh")), r"unknown algo\.policy_scale 'tanh'; valid: state, learned"),
     ],
 )
 def test_validate_rejects(parts, pattern):
