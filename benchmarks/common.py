@@ -141,6 +141,7 @@ def trainer_overrides(s: dict, method: str = "rl", algo: str = "ppo", num_envs: 
         f"env.backend={s['backend']}",
         f"method={method}",
         f"algo={algo}",
+        "algo.policy_scale=state",  # brax's parametrisation: the same networks as brax's PPO
         "size=gpu",
         f"size.num_envs={num_envs}",
         f"size.batch_size={batch_size}",

@@ -27,7 +27,7 @@ METHOD_NAMES = ("rl", "lfnd", "lfnd_now", "il", "lba", "pofd")
 DEMO_METHODS = ("lfnd", "lfnd_now", "il", "lba", "pofd")  # methods that need demonstrations
 JOINT_METHODS = ("lfnd", "lfnd_now")  # methods whose policy loss is Eq. 1's l_d + lam * l_e
 WEIGHTINGS = ("one_zero", "linear", "log", "uniform")
-POLICY_SCALES = ("state", "learned")  # networks.policy_mlp
+POLICY_SCALES = ("learned", "state")  # networks.policy_mlp
 # The `method.*` keys each method reads (its conf/method/*.yaml lists them). Any other key must
 # keep its default, so that a setting the run would ignore is an error rather than a no-op.
 METHOD_KEYS = {
@@ -87,7 +87,7 @@ class AlgoConfig:
     kl_on_demos: bool = True  # TRPO's trust region also covers the demo states (lfnd, lfnd_now)
     value_learning_rate: float = 1e-3  # TRPO's critic Adam (PPO uses env.learning_rate)
     value_epochs: int = 10  # TRPO's critic epochs of size.num_minibatches (PPO: env.num_updates_per_batch)
-    policy_scale: str = "state"  # the policy Gaussian's scale: "state" (a network output, brax's) | "learned" (one vector for all states, OpenAI baselines')
+    policy_scale: str = "learned"  # the policy Gaussian's scale: "learned" (one vector for all states, OpenAI baselines') | "state" (a network output, brax's)
 
 
 @dataclass

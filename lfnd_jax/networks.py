@@ -13,7 +13,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from lfnd_jax import normalize as norm
-from lfnd_jax.config import POLICY_SCALES
+from lfnd_jax.config import POLICY_SCALES, AlgoConfig
 from lfnd_jax.distributions import loc_scale
 
 
@@ -39,12 +39,13 @@ class MLP(nn.Module):
         return jnp.concatenate([out, jnp.broadcast_to(constant, out.shape[:-1] + constant.shape)], axis=-1)
 
 
-def policy_mlp(hidden_sizes: Sequence[int], action_size: int, scale: str = "state") -> MLP:
+def policy_mlp(hidden_sizes: Sequence[int], action_size: int, scale: str) -> MLP:
     """The policy network: [..., 2 * action_size] outputs, the pre-squash Gaussian's loc then its
-    raw scale (`distributions.loc_scale`). `scale="state"` (brax's): the raw scale is an output
-    of the network, like the loc. `"learned"` (OpenAI baselines'): one learned vector for every
-    state, so no state, however far from the observation statistics, gets a tiny scale and a
-    huge demo NLL (see `experiments/results/table_inverted_pendulum_ppo_cpu_20261217/`)."""
+    raw scale (`distributions.loc_scale`). `scale="learned"` (OpenAI baselines', the default):
+    one learned vector for every state, so no state, however far from the observation
+    statistics, gets a tiny scale and a huge demo NLL (`experiments/results/
+    table_inverted_pendulum_ppo_cpu_20261217/`). `"state"` (brax's): the raw scale is an output
+    of the network, like the loc."""
     if scale not in POLICY_SCALES:
         raise ValueError(f"unknown policy scale '{scale}'; valid: {', '.join(POLICY_SCALES)}")
     return MLP(tuple(hidden_sizes), 2 * action_size, constant_outputs=action_size if scale == "learned" else 0)
@@ -79,7 +80,11 @@ class Networks:
 
 
 def make_networks(
-    obs_size: int, action_size: int, policy_hidden: Sequence[int], value_hidden: Sequence[int], policy_scale: str = "state"
+    obs_size: int,
+    action_size: int,
+    policy_hidden: Sequence[int],
+    value_hidden: Sequence[int],
+    policy_scale: str = AlgoConfig.policy_scale,
 ) -> Networks:
     return Networks(
         policy=policy_mlp(policy_hidden, action_size, policy_scale),

@@ -68,7 +68,8 @@ def load_policy(path: Union[str, Path]) -> Policy:
     try:
         payload = serialization.msgpack_restore(path.read_bytes())
         meta = json.loads(payload["meta"])
-        module = policy_mlp(meta["hidden_sizes"], int(meta["action_size"]), meta.get("policy_scale", "state"))
+        scale = meta.get("policy_scale", "state")  # files from before the option are all "state"
+        module = policy_mlp(meta["hidden_sizes"], int(meta["action_size"]), scale)
         stats = payload["normalizer"]
         normalizer = norm.RunningStats(*(jnp.asarray(np.asarray(stats[k], np.float32)) for k in ("count", "mean", "m2")))
         params = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), payload["policy"])

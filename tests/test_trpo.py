@@ -93,26 +93,31 @@ def test_conjugate_gradient_one_iteration_is_steepest_descent():
 # ----------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def tiny_policy():
-    """A 3 -> 5 -> 4 (loc, scale) policy, a fitted normaliser and 16 states."""
-    nets = make_networks(OBS, ACT, (5,), (4,))
+# Parameters of the 3 -> 5 -> (loc, scale) policy: 3*5+5, then 5*4+4 (state: loc and scale are
+# outputs) or 5*2+2 + 2 (learned: loc is, the scale is one vector).
+POLICY_SIZES = {"state": 44, "learned": 34}
+
+
+@pytest.fixture(scope="module", params=sorted(POLICY_SIZES))
+def tiny_policy(request):
+    """A 3 -> 5 -> (loc, scale) policy of each `algo.policy_scale`, a fitted normaliser and 16 states."""
+    nets = make_networks(OBS, ACT, (5,), (4,), request.param)
     params = nets.init(jax.random.PRNGKey(0))
     obs = 2.0 * jax.random.normal(jax.random.PRNGKey(1), (16, OBS)) + 1.0
     stats = norm.update(norm.init(OBS), obs)
-    return nets, params, stats, obs
+    return nets, params, stats, obs, POLICY_SIZES[request.param]
 
 
 def test_fisher_vector_product_matches_explicit_fisher(tiny_policy):
-    nets, params, stats, obs = tiny_policy
+    nets, params, stats, obs, size = tiny_policy
     theta0, unravel = ravel_pytree(params.policy)
     old = nets.dist(params, stats, obs)
     kl_fn = lambda th: trpo.mean_kl(unravel(th), params, nets, stats, obs, old)
-    fisher = np.asarray(jax.jit(jax.hessian(kl_fn))(theta0), np.float64)  # [44, 44]
-    assert fisher.shape == (theta0.size, theta0.size) == (44, 44)
+    fisher = np.asarray(jax.jit(jax.hessian(kl_fn))(theta0), np.float64)  # [size, size]
+    assert fisher.shape == (theta0.size, theta0.size) == (size, size)
     # The Fisher of Gaussians, J^T diag(1/s^2 for loc, 2/s^2 for scale) J: the same matrix.
     jac = jax.jit(jax.jacobian(lambda th: jnp.concatenate(nets.dist(params.replace(policy=unravel(th)), stats, obs), -1)))(theta0)
-    jac = np.asarray(jac, np.float64)  # [16, 2 * ACT, 44]
+    jac = np.asarray(jac, np.float64)  # [16, 2 * ACT, size]
     s = np.asarray(old[1], np.float64)
     m = np.concatenate([1 / s**2, 2 / s**2], -1)  # [16, 2 * ACT]
     np.testing.assert_allclose(fisher, np.einsum("nkp,nk,nkq->pq", jac, m, jac) / len(obs), rtol=1e-3, atol=1e-6)

@@ -408,7 +408,7 @@ def test_learned_policy_scale_is_one_vector_for_every_state():
     loc, scale = dist.loc_scale(learned_net.apply(p_learned, obs))
     assert loc.shape == scale.shape == (2, 2) and float(jnp.abs(loc[0] - loc[1]).max()) > 0
     np.testing.assert_allclose(scale, np.full((2, 2), math.log(2) + dist.MIN_STD), **F32)  # softplus(0) + MIN_STD
-    with pytest.raises(ValueError, match="unknown policy scale 'tanh'; valid: state, learned"):
+    with pytest.raises(ValueError, match="unknown policy scale 'tanh'; valid: learned, state"):
         policy_mlp((8,), 2, "tanh")
 
 
@@ -877,7 +877,7 @@ def test_validate_accepts_defaults():
         (dict(env=dict(discounting=0.0)), r"env\.discounting"),
         (dict(algo=dict(gae_lambda=1.5)), r"algo\.gae_lambda"),
         (dict(algo=dict(clip_eps=0.0)), r"algo\.clip_eps"),
-        (dict(algo=dict(policy_scale="tanh")), r"unknown algo\.policy_scale 'tanh'; valid: state, learned"),
+        (dict(algo=dict(policy_scale="tanh")), r"unknown algo\.policy_scale 'tanh'; valid: learned, state"),
     ],
 )
 def test_validate_rejects(parts, pattern):
