@@ -36,7 +36,6 @@ from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.envs import make_env
 from lfnd_jax.policy_io import save_policy
-from lfnd_jax.provenance import git_revision
 from lfnd_jax.host_loop import mean_train_return, plot_curve, policy_meta, run_identity, train_return_text
 from lfnd_jax.trainer import make_trainer
 
@@ -55,16 +54,15 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         overrides = ["method=rl"] + overrides
     cfg, size_note = config_lib.resolve_size(config_lib.compose_checked(overrides))
     sched = config_lib.schedule(cfg)
-    git_revision()  # the code the run starts with (`provenance.git_revision` keeps the first answer)
     out_dir = Path(out_dir or POLICY_DIR / cfg.env.name)
     run_dir = out_dir / "run"
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
     env = make_env(cfg.env.name, cfg.env.backend)
     trainer = make_trainer(cfg, env)
-    device = jax.devices()[0].device_kind
+    identity = run_identity(cfg, env)  # fixes the git revision now, before the training
     log(
-        f"train_experts: env={cfg.env.name} ({cfg.env.backend}) | {size_note} | device {device} | "
+        f"train_experts: env={cfg.env.name} ({cfg.env.backend}) | {size_note} | device {identity['device']} | "
         f"{sched.num_envs} envs, {sched.env_steps_per_iter:,} steps/iter, {sched.num_iterations} iterations, "
         f"{sched.num_evals} snapshots"
     )
@@ -102,7 +100,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
     log(f"evaluated {len(chunks)} snapshots × {sched.num_eval_envs} episodes in {eval_time:.1f} s: " + ", ".join(f"{r:.0f}" for r in returns))
 
     summary = dict(
-        **run_identity(cfg, env),
+        **identity,
         schedule=dataclasses.asdict(sched),
         train_seconds=train_time,
         train_sps=len(chunks) * steps_per_chunk / train_time,
