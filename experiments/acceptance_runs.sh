@@ -3,7 +3,10 @@
 # accelerator (LFND_GPU_SHARE, default 0.9, of its memory split between them), all stopped within
 # SECONDS so that one device command (10 minutes at most) holds them:
 #   OUT/experts/humanoidstandup/  expert + immature policies and the default demo set (issue 3;
-#                                 training stops SECONDS - 270 s after it starts, then evaluates);
+#                                 training stops SECONDS - 270 s after it starts, then evaluates;
+#                                 algo.policy_scale=state, the parametrisation of brax's PPO and
+#                                 of the five shipped experts, trained before `learned` was the
+#                                 default);
 #   OUT/table/walker2d_ppo/       the six table methods x PPO, 3 seeds vmapped (issue 5);
 #   OUT/trpo/{walker2d,hopper}_trpo/  TRPO and LfND-TRPO, 3 seeds vmapped (issue 4).
 # The sweeps skip variants whose JSON is already in OUT, so a second command with the same OUT
@@ -18,7 +21,7 @@ export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
 sweep_sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64)
 if [ "${3:-}" != skip_experts ]; then
   LFND_GPU_SHARE=$share timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
-    size=gpu size.num_envs=16384 num_timesteps=6e7 time_budget_s=$((T - 270)) >"$out/experts/make.log" 2>&1 &
+    size=gpu size.num_envs=16384 num_timesteps=6e7 algo.policy_scale=state time_budget_s=$((T - 270)) >"$out/experts/make.log" 2>&1 &
 fi
 timeout $((T - 15)) python3 -m experiments.sweep study=table env=walker2d algo=ppo seeds=3 out="$out/table" -- \
   "${sweep_sizes[@]}" size.num_envs=1024 size.batch_size=128 >>"$out/table/sweep.log" 2>&1 &
