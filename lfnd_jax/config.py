@@ -35,7 +35,7 @@ METHOD_KEYS = {
     "lfnd": ("weighting", "delta", "lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size"),
     "lfnd_now": ("lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size"),
     "il": ("demo_batch_size",),
-    "lba": ("pretrain_steps", "demo_batch_size"),
+    "lba": ("pretrain_steps", "demo_batch_size", "freeze_statistics"),
     "pofd": ("pofd_lambda", "d_steps", "d_learning_rate", "d_hidden_sizes"),
 }
 SIZE_NAMES = ("auto", "tiny", "cpu", "gpu")
@@ -102,6 +102,7 @@ class MethodConfig:
     normalize_with_demos: bool = False  # lfnd, lfnd_now: observation statistics start from the demo states, as IL's and LbA's do (beyond the paper)
     demo_batch_size: int = 1024  # demo instances per minibatch step (lfnd, lfnd_now; il and lba's BC)
     pretrain_steps: int = 10000  # lba: Adam steps of behaviour cloning before RL
+    freeze_statistics: bool = True  # lba: the observation statistics stay the demo states' that pre-training saw (false: they run on over the rollouts)
     pofd_lambda: float = 0.1  # pofd: lambda_1 of r' = r - lambda_1 log D(s, a)
     d_steps: int = 5  # pofd: discriminator Adam steps per iteration (minibatches of the rollout)
     d_learning_rate: float = 3e-4  # pofd: the discriminator's Adam step size

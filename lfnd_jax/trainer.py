@@ -19,8 +19,9 @@ same holds for the weighting of `lfnd`/`lfnd_now`: `init` and `train` take an op
 Methods (`method=`, the README's Methods table) differ in small per-method pieces picked once, when the
 trainer is built: what `init` adds (IL: demo observation statistics; LbA: behaviour-cloning
 pre-training; POfD: the discriminator), the reward the base algorithm sees (POfD reshapes it),
-the demo batch of the joint loss (LfND, LfND-noW) and, for IL, the whole iteration (behaviour
-cloning on the demos, no rollout).
+the demo batch of the joint loss (LfND, LfND-noW), whether the observation statistics run on
+(LbA keeps its pre-training's by default) and, for IL, the whole iteration (behaviour cloning on
+the demos, no rollout).
 """
 
 from __future__ import annotations
@@ -292,6 +293,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         return reward, state.replace(disc_params=disc_params, disc_opt_state=disc_opt_state), metrics
 
     shape_reward = pofd_reward if m.name == "pofd" else env_reward
+    freeze_statistics = m.name == "lba" and m.freeze_statistics  # IL's stay fixed too: it never rolls out
 
     def rl_iteration(state: TrainState, demos: Demos) -> tuple[TrainState, Metrics]:
         """Rollout, statistics, (reshaped) reward, GAE, (demo weights), the base algorithm's update."""
@@ -299,7 +301,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         env_state, tr = rollout_lib.rollout(
             train_env, networks, state.params, state.normalizer, state.env_state, k_roll, rollout_length
         )
-        stats = norm.update(state.normalizer, tr.obs)
+        stats = state.normalizer if freeze_statistics else norm.update(state.normalizer, tr.obs)
         reward, state, metrics = shape_reward(state, stats, tr, jax.random.fold_in(k_update, 1), demos)
         values = networks.values(state.params, stats, tr.obs)
         next_values = networks.values(state.params, stats, tr.next_obs)

@@ -105,7 +105,7 @@ def test_discriminator_steps_separate_agent_from_demo_pairs():
 
 def test_baseline_configs_compose():
     m = C.to_train_config(compose_config(["method=lba"])).method
-    assert (m.name, m.pretrain_steps) == ("lba", 10000)
+    assert (m.name, m.pretrain_steps, m.freeze_statistics) == ("lba", 10000, True)
     m = C.to_train_config(compose_config(["method=pofd"])).method
     assert (m.name, m.pofd_lambda, m.d_steps, m.d_learning_rate, list(m.d_hidden_sizes)) == ("pofd", 0.1, 5, 3e-4, [100, 100])
     assert C.to_train_config(compose_config(["method=il"])).method.name == "il"
@@ -123,6 +123,7 @@ def test_baseline_configs_compose():
         ("pofd", "d_hidden_sizes", [], r"method\.d_hidden_sizes must be a non-empty list"),
         ("pofd", "pretrain_steps", 5, r"method\.pretrain_steps does not apply to method=pofd, .*; method\.pretrain_steps is for method=lba$"),
         ("il", "d_steps", 2, r"method\.d_steps does not apply to method=il, which reads method\.demo_batch_size; "),
+        ("lfnd", "freeze_statistics", False, r"method\.freeze_statistics does not apply to method=lfnd, .*; method\.freeze_statistics is for method=lba$"),
     ],
 )
 def test_baseline_config_rejects(method, field, value, pattern):
@@ -197,6 +198,24 @@ def test_lba_pretraining_lowers_demo_nll(pendulum_env, clean_demos):
     untrained = jax.jit(make_trainer(lba_cfg(0), pendulum_env).init)(key, inst)
     for a, b in zip(jax.tree.leaves(untrained.params), jax.tree.leaves(rl_state.params)):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("freeze", [True, False])
+def test_lba_statistics_stay_those_of_pre_training_unless_told(pendulum_env, clean_demos, freeze):
+    """`method.freeze_statistics` (LbA): on, an iteration leaves the demo states' statistics
+    exactly as pre-training used them; off, its rollout folds into them."""
+    cfg = compose_config(PENDULUM + ["method=lba", "method.pretrain_steps=5", f"method.freeze_statistics={str(freeze).lower()}"])
+    trainer = make_trainer(cfg, pendulum_env, clean_demos)
+    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+    after, _ = jax.jit(trainer.iteration)(state, trainer.demos)
+    before, after = jax.device_get((state.normalizer, after.normalizer))
+    assert float(before.count) == float(clean_demos.lengths.sum())
+    if freeze:
+        for a, b in zip(jax.tree.leaves(after), jax.tree.leaves(before)):
+            np.testing.assert_array_equal(a, b)
+    else:
+        assert float(after.count) == float(before.count) + trainer.schedule.env_steps_per_iter
+        assert not np.allclose(after.mean, before.mean)
 
 
 # ----------------------------------------------------------------------------------------------
