@@ -7,7 +7,7 @@
 # and goes on with the policy pre-training made; false folds every rollout into them, as the other
 # methods do, which moves the pre-trained policy's inputs: on inverted_pendulum its eval return
 # fell from 338-508 to 10-31 within 24 TRPO iterations, with the parameters read through the
-# pre-training statistics still at 222-378 (experiments/results/table_inverted_pendulum_trpo_cpu_20261217).
+# pre-training statistics still at 222-334 (experiments/results/table_inverted_pendulum_trpo_cpu_20261217).
 name: lba
 pretrain_steps: 10000
 demo_batch_size: 1024
