@@ -32,10 +32,10 @@ POLICY_SCALES = ("learned", "state")  # networks.policy_mlp
 # keep its default, so that a setting the run would ignore is an error rather than a no-op.
 METHOD_KEYS = {
     "rl": (),
-    "lfnd": ("weighting", "delta", "lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size"),
-    "lfnd_now": ("lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size"),
-    "il": ("demo_batch_size",),
-    "lba": ("pretrain_steps", "demo_batch_size", "freeze_statistics"),
+    "lfnd": ("weighting", "delta", "lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size", "demo_fits_scale"),
+    "lfnd_now": ("lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size", "demo_fits_scale"),
+    "il": ("demo_batch_size", "demo_fits_scale"),
+    "lba": ("pretrain_steps", "demo_batch_size", "freeze_statistics", "demo_fits_scale"),
     "pofd": ("pofd_lambda", "d_steps", "d_learning_rate", "d_hidden_sizes"),
 }
 SIZE_NAMES = ("auto", "tiny", "cpu", "gpu")
@@ -101,6 +101,7 @@ class MethodConfig:
     bootstrap_truncated: bool = False  # lfnd, lfnd_now: Q of a demo cut by the time limit goes on with the critic's V (beyond the paper)
     normalize_with_demos: bool = False  # lfnd, lfnd_now: observation statistics start from the demo states, as IL's and LbA's do (beyond the paper)
     demo_batch_size: int = 1024  # demo instances per minibatch step (lfnd, lfnd_now; il and lba's BC)
+    demo_fits_scale: bool = True  # lfnd, lfnd_now, il, lba: the demo NLL trains the policy's scale too (the paper's Eq. 2); false: its mean only
     pretrain_steps: int = 10000  # lba: Adam steps of behaviour cloning before RL
     freeze_statistics: bool = True  # lba: the observation statistics stay the demo states' that pre-training saw (false: they run on over the rollouts)
     pofd_lambda: float = 0.1  # pofd: lambda_1 of r' = r - lambda_1 log D(s, a)

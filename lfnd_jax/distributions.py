@@ -36,6 +36,13 @@ def log_prob(action: jax.Array, loc: jax.Array, scale: jax.Array, eps: float = A
     return normal_log_prob(u, loc, scale) - tanh_log_det_jacobian(u)
 
 
+def demo_log_prob(action: jax.Array, loc: jax.Array, scale: jax.Array, fits_scale: bool) -> jax.Array:
+    """`log_prob` of a demo action inside a demo loss. With `fits_scale` false the scale enters as
+    a constant, so the loss moves the mean only: the NLL of deterministic demo actions (tanh of the
+    expert's mean) is lowest as the scale goes to its floor, which ends the agent's exploration."""
+    return log_prob(action, loc, scale if fits_scale else jax.lax.stop_gradient(scale))
+
+
 def sample(key: jax.Array, loc: jax.Array, scale: jax.Array) -> jax.Array:
     """A pre-squash sample u; the env action is tanh(u)."""
     return loc + scale * jax.random.normal(key, loc.shape, loc.dtype)

@@ -131,6 +131,7 @@ def _base_algorithm(cfg: config_lib.TrainConfig, sched: config_lib.Schedule, lam
             backtrack_coef=a.backtrack_coef,
             normalize_advantage=a.normalize_advantage,
             kl_on_demos=a.kl_on_demos,
+            demo_fits_scale=m.demo_fits_scale,
             cg_iters=a.cg_iters,
             max_backtracks=a.max_backtracks,
             num_epochs=a.value_epochs,
@@ -146,6 +147,7 @@ def _base_algorithm(cfg: config_lib.TrainConfig, sched: config_lib.Schedule, lam
         num_epochs=e.num_updates_per_batch,
         num_minibatches=sched.num_minibatches,
         demo_batch_size=m.demo_batch_size,
+        demo_fits_scale=m.demo_fits_scale,
     )
     return ppo, lambda p: p, hp
 
@@ -205,7 +207,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         opt_state = bc_optimizer.init(state.params.policy)
         params, _, _ = bc.update(
             state.params, opt_state, bc_optimizer, networks, stats, *demo_pairs(demos), k_bc, m.pretrain_steps,
-            m.demo_batch_size,
+            m.demo_batch_size, m.demo_fits_scale,
         )
         return state.replace(params=params, normalizer=stats, key=key)
 
@@ -342,7 +344,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         key, k_bc = jax.random.split(state.key)
         params, opt_state, nll = bc.update(
             state.params, state.opt_state, bc_optimizer, networks, state.normalizer, *demo_pairs(demos), k_bc, bc_steps,
-            m.demo_batch_size,
+            m.demo_batch_size, m.demo_fits_scale,
         )
         metrics = dict(
             loss_total=nll, loss_demo=nll, train_episode_return=jnp.asarray(jnp.nan), train_episodes=jnp.zeros(())

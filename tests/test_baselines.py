@@ -218,6 +218,19 @@ def test_lba_statistics_stay_those_of_pre_training_unless_told(pendulum_env, cle
         assert not np.allclose(after.mean, before.mean)
 
 
+@pytest.mark.parametrize("fits_scale", [True, False])
+def test_il_moves_the_policy_scale_only_if_its_nll_fits_scale(pendulum_env, clean_demos, fits_scale):
+    """`method.demo_fits_scale` (IL, LbA's pre-training): IL's only loss is the demo NLL, so with
+    it off an iteration leaves the learned scale vector exactly as it was and moves the rest."""
+    cfg = compose_config(PENDULUM + ["method=il", f"method.demo_fits_scale={str(fits_scale).lower()}"])
+    trainer = make_trainer(cfg, pendulum_env, clean_demos)
+    state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+    after, _ = jax.jit(trainer.iteration)(state, trainer.demos)
+    before, after = jax.device_get((state.params.policy["params"], after.params.policy["params"]))
+    assert fits_scale == (not np.array_equal(after["constant_outputs"], before["constant_outputs"]))
+    assert not np.array_equal(after["Dense_0"]["kernel"], before["Dense_0"]["kernel"])
+
+
 # ----------------------------------------------------------------------------------------------
 # Every (method x algo): jit(vmap(train_fn)) over 2 seeds, 2 iterations
 # ----------------------------------------------------------------------------------------------

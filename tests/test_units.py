@@ -310,6 +310,32 @@ def test_ppo_joint_loss_one_policy_pass_is_the_sum_of_its_parts(synthetic):
         np.testing.assert_allclose(a, b + c, rtol=1e-5, atol=2e-6 * scale)
 
 
+@pytest.mark.parametrize("algo", ["ppo", "trpo"])
+@pytest.mark.parametrize("fits_scale", [True, False])
+def test_demo_term_reaches_the_policy_scale_only_if_it_fits_scale(synthetic, algo, fits_scale):
+    """`method.demo_fits_scale`: on (the paper's Eq. 2 as written), the demo NLL's gradient moves
+    the learned scale vector; off, the objective's scale gradient is exactly the RL term's, while
+    its value and the gradient of every other policy parameter still carry the demo term."""
+    from lfnd_jax.algos import ppo, trpo
+    from conftest import trpo_hyper
+
+    nets, params, stats, batch, demos, _, _ = synthetic
+    if algo == "ppo":
+        hp = ppo.PPOHyper(clip_eps=0.2, value_cost=0.5, entropy_cost=0.01, lam=1.0, normalize_advantage=True,
+                          num_epochs=1, num_minibatches=1, demo_batch_size=32, demo_fits_scale=fits_scale)
+        objective = lambda p, d: ppo.loss_fn(p, nets, stats, hp, batch, d)
+    else:
+        hp = trpo_hyper(demo_fits_scale=fits_scale)
+        objective = lambda p, d: trpo.policy_objective(p.policy, p, nets, stats, hp, batch, batch.advantages, d)
+    (with_demos, _), g_with = jax.value_and_grad(objective, has_aux=True)(params, demos)
+    (without, _), g_without = jax.value_and_grad(objective, has_aux=True)(params, None)
+    scale_with, scale_without = (g.policy["params"]["constant_outputs"] for g in (g_with, g_without))
+    assert float(with_demos) != float(without)
+    assert fits_scale == (not np.allclose(scale_with, scale_without, rtol=1e-6, atol=1e-7))
+    kernel_with, kernel_without = (g.policy["params"]["Dense_0"]["kernel"] for g in (g_with, g_without))
+    assert not np.allclose(kernel_with, kernel_without)
+
+
 # ----------------------------------------------------------------------------------------------
 # 6. distributions
 # ----------------------------------------------------------------------------------------------
@@ -348,6 +374,19 @@ def test_tanh_log_prob_at_action_bounds_is_finite(edge):
     np.testing.assert_allclose(float(lp), expected, rtol=1e-3)
     g = jax.grad(lambda l: dist.log_prob(a, l, scale))(loc)
     assert np.isfinite(np.asarray(g)).all()
+
+
+def test_demo_log_prob_without_fits_scale_stops_the_scale_gradient_only():
+    a = jnp.asarray([[0.5, -0.2]], jnp.float32)
+    loc, scale = jnp.asarray([[0.1, 0.3]], jnp.float32), jnp.asarray([[0.4, 1.5]], jnp.float32)
+    grads = lambda f: jax.grad(lambda l, s: f(l, s).sum(), argnums=(0, 1))(loc, scale)
+    g_loc, g_scale = grads(lambda l, s: dist.log_prob(a, l, s))
+    for fits_scale in (True, False):
+        value = dist.demo_log_prob(a, loc, scale, fits_scale)
+        np.testing.assert_array_equal(value, dist.log_prob(a, loc, scale))
+        got_loc, got_scale = grads(lambda l, s: dist.demo_log_prob(a, l, s, fits_scale))
+        np.testing.assert_array_equal(got_loc, g_loc)
+        np.testing.assert_array_equal(got_scale, g_scale if fits_scale else np.zeros_like(g_scale))
 
 
 def test_tanh_log_det_jacobian():

@@ -22,11 +22,13 @@ def demo_nll(
     obs: jax.Array,
     actions: jax.Array,
     valid: Optional[jax.Array] = None,
+    fits_scale: bool = True,
 ) -> jax.Array:
     """`losses.imitation_loss` of the policy on the demo pairs (obs [M, obs], actions [M, act] in
-    [-1, 1]); with `valid` [M], over the valid pairs of a padded set only."""
+    [-1, 1]); with `valid` [M], over the valid pairs of a padded set only; `fits_scale` as in
+    `distributions.demo_log_prob`."""
     loc, scale = networks.dist(params, stats, obs)
-    return losses.imitation_loss(dist.log_prob(actions, loc, scale), valid)
+    return losses.imitation_loss(dist.demo_log_prob(actions, loc, scale, fits_scale), valid)
 
 
 def update(
@@ -41,16 +43,18 @@ def update(
     key: jax.Array,
     num_steps: int,
     batch_size: int,
+    fits_scale: bool = True,
 ) -> tuple[Params, optax.OptState, jax.Array]:
     """`num_steps` Adam steps (a `lax.scan`), each on `batch_size` demo pairs drawn with replacement
     among the valid ones (`valid`: the mask of a padded set, `demos.DemoInstances`).
 
     `optimizer` and `opt_state` cover the policy params only; the critic is left as it is.
+    `fits_scale` false: the NLL moves the policy's mean only (`distributions.demo_log_prob`).
     Returns (params, opt_state, mean NLL over the steps' minibatches; NaN when num_steps is 0).
     """
 
     def loss(policy, idx):
-        return demo_nll(params.replace(policy=policy), networks, stats, obs[idx], actions[idx])
+        return demo_nll(params.replace(policy=policy), networks, stats, obs[idx], actions[idx], fits_scale=fits_scale)
 
     def step(carry, step_key):
         policy, opt_state = carry

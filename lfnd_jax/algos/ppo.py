@@ -48,6 +48,7 @@ class PPOHyper:
     num_epochs: int = struct.field(pytree_node=False)
     num_minibatches: int = struct.field(pytree_node=False)
     demo_batch_size: int = struct.field(pytree_node=False)
+    demo_fits_scale: bool = struct.field(pytree_node=False, default=True)  # the demo NLL's gradient reaches the policy's scale
 
 
 def loss_fn(
@@ -78,7 +79,8 @@ def loss_fn(
     if demo_mb is None:
         demo_loss = jnp.zeros(())
     else:
-        demo_loss = losses.bc_loss(dist.log_prob(demo_mb.actions, all_loc[n:], all_scale[n:]), demo_mb.weights, demo_mb.valid)
+        demo_log_prob = dist.demo_log_prob(demo_mb.actions, all_loc[n:], all_scale[n:], hp.demo_fits_scale)
+        demo_loss = losses.bc_loss(demo_log_prob, demo_mb.weights, demo_mb.valid)
     total = losses.joint_loss(demo_loss, env_loss, hp.lam) + hp.value_cost * v_loss
     metrics = dict(
         loss_total=total,

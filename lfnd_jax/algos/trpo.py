@@ -56,6 +56,7 @@ class TRPOHyper:
     max_backtracks: int = struct.field(pytree_node=False)
     num_epochs: int = struct.field(pytree_node=False)  # critic epochs
     num_minibatches: int = struct.field(pytree_node=False)  # critic minibatches per epoch
+    demo_fits_scale: bool = struct.field(pytree_node=False, default=True)  # the demo NLL's gradient reaches the policy's scale
 
 
 def conjugate_gradient(
@@ -155,7 +156,8 @@ def policy_objective(
         demo_loss = jnp.zeros(())
     else:
         dloc, dscale = networks.dist(p, stats, demos.obs)
-        demo_loss = losses.bc_loss(dist.log_prob(demos.actions, dloc, dscale), demos.weights, demos.valid)
+        demo_log_prob = dist.demo_log_prob(demos.actions, dloc, dscale, hp.demo_fits_scale)
+        demo_loss = losses.bc_loss(demo_log_prob, demos.weights, demos.valid)
     total = losses.joint_loss(demo_loss, env_loss, hp.lam)
     metrics = dict(
         loss_policy=surrogate,

@@ -7,3 +7,4 @@
 # the demo states' statistics, fixed.
 name: il
 demo_batch_size: 1024
+demo_fits_scale: true  # false: the demo NLL trains the policy mean only, not its scale (beyond the paper)

@@ -12,3 +12,4 @@ name: lba
 pretrain_steps: 10000
 demo_batch_size: 1024
 freeze_statistics: true
+demo_fits_scale: true  # false: the demo NLL trains the policy mean only, its scale is left to the RL term (beyond the paper)
