@@ -314,8 +314,8 @@ def test_ppo_joint_loss_one_policy_pass_is_the_sum_of_its_parts(synthetic):
 @pytest.mark.parametrize("fits_scale", [True, False])
 def test_demo_term_reaches_the_policy_scale_only_if_it_fits_scale(synthetic, algo, fits_scale):
     """`method.demo_fits_scale`: on (the paper's Eq. 2 as written), the demo NLL's gradient moves
-    the learned scale vector; off, the objective's scale gradient is exactly the RL term's, while
-    its value and the gradient of every other policy parameter still carry the demo term."""
+    the learned scale vector; off, the objective's scale gradient is the RL term's alone, while
+    its value and the first layer's gradient still carry the demo term."""
     from lfnd_jax.algos import ppo, trpo
     from conftest import trpo_hyper
 
