@@ -122,7 +122,7 @@ def test_baseline_configs_compose():
         ("pofd", "d_learning_rate", 0.0, r"method\.d_learning_rate must be > 0"),
         ("pofd", "d_hidden_sizes", [], r"method\.d_hidden_sizes must be a non-empty list"),
         ("pofd", "pretrain_steps", 5, r"method\.pretrain_steps does not apply to method=pofd, .*; method\.pretrain_steps is for method=lba$"),
-        ("il", "d_steps", 2, r"method\.d_steps does not apply to method=il, which reads method\.demo_batch_size; "),
+        ("il", "d_steps", 2, r"method\.d_steps does not apply to method=il, which reads method\.demo_batch_size, method\.demo_fits_scale; "),
         ("lfnd", "freeze_statistics", False, r"method\.freeze_statistics does not apply to method=lfnd, .*; method\.freeze_statistics is for method=lba$"),
     ],
 )

@@ -30,7 +30,7 @@ CASES = [
     (["env=walker2d", "env.backend=jax"], "env.backend 'jax' is only for cartpole; env 'walker2d' runs on mjx, generalized, positional, spring"),
     (P + ["method=lfnd", "method.delta=-1"], "method.delta must be > 0, got -1.0"),
     (P + ["method=lfnd", "method.lam=-0.5"], "method.lam must be >= 0, got -0.5"),
-    (P + ["method=il", "method.delta=5"], "method.delta does not apply to method=il, which reads method.demo_batch_size; method.delta is for method=lfnd"),
+    (P + ["method=il", "method.delta=5"], "method.delta does not apply to method=il, which reads method.demo_batch_size, method.demo_fits_scale; method.delta is for method=lfnd"),
     (P + ["method=rl", "method.normalize_with_demos=true"], "method.normalize_with_demos does not apply to method=rl, which reads no method.* keys; method.normalize_with_demos is for method=lfnd/lfnd_now"),
     (P + ["method=lfnd", "method.weighting=log", "method.delta=20"], "method.delta is the linear weighting's (Eq. 6) and method.weighting is 'log'"),
     (P + ["method=rl", "size.num_envs=5"], "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)"),
