@@ -2,7 +2,7 @@
 eval-return curve's mean, its max and its final value (each mean ± std over the seeds) with
 `method.demo_fits_scale` true (`true/`) and false (`false/`).
 
-    python experiments/results/demo_fits_scale_inverted_pendulum_cpu_20261218/compare.py
+    PYTHONPATH=. python experiments/results/demo_fits_scale_inverted_pendulum_cpu_20261218/compare.py
 """
 
 from __future__ import annotations
@@ -10,15 +10,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
+from experiments.report import statistics
 
 HERE = Path(__file__).parent
 
 
 def row(path: Path) -> str:
-    returns = np.asarray(json.loads(path.read_text())["eval_return"])  # [seeds, evaluations]
-    cells = (returns.mean(1), returns.max(1), returns[:, -1])
-    return " | ".join(f"{c.mean():.1f} ± {c.std():.1f}" for c in cells)
+    per_seed = statistics(json.loads(path.read_text()))
+    return " | ".join(f"{per_seed[s].mean():.1f} ± {per_seed[s].std():.1f}" for s in ("mean", "max", "final"))
 
 
 def main() -> None:
