@@ -19,7 +19,7 @@ import pytest  # noqa: E402
 
 from lfnd_jax import Demonstrations, make_env  # noqa: E402
 from lfnd_jax import normalize as norm  # noqa: E402
-from lfnd_jax.algos import trpo  # noqa: E402
+from lfnd_jax.algos import ppo, trpo  # noqa: E402
 from lfnd_jax.algos.ppo import Batch, DemoBatch  # noqa: E402
 from lfnd_jax.demos import collect  # noqa: E402
 from lfnd_jax.networks import make_networks  # noqa: E402
@@ -98,6 +98,21 @@ def compiles_of_two_iterations(trainer, state) -> tuple[int, int]:
 
 
 OBS, ACT = 3, 2  # the synthetic problem's sizes
+
+
+def ppo_hyper(**kw) -> ppo.PPOHyper:
+    """PPO hyperparameters for the synthetic problem (one epoch, one minibatch): the base, then `kw`."""
+    base = dict(
+        clip_eps=0.2,
+        value_cost=0.5,
+        entropy_cost=0.01,
+        lam=1.0,
+        normalize_advantage=True,
+        num_epochs=1,
+        num_minibatches=1,
+        demo_batch_size=32,
+    )
+    return ppo.PPOHyper(**{**base, **kw})
 
 
 def trpo_hyper(**kw) -> trpo.TRPOHyper:

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import ppo_hyper, trpo_hyper
 
 from lfnd_jax import config as C
 from lfnd_jax import demos as D
@@ -292,8 +293,7 @@ def test_ppo_joint_loss_one_policy_pass_is_the_sum_of_its_parts(synthetic):
     from lfnd_jax.algos import ppo
 
     nets, params, stats, batch, demos, _, _ = synthetic
-    hp = ppo.PPOHyper(clip_eps=0.2, value_cost=0.5, entropy_cost=0.01, lam=0.7, normalize_advantage=True, num_epochs=1,
-                      num_minibatches=1, demo_batch_size=32)
+    hp = ppo_hyper(lam=0.7)
 
     def separate_demo_loss(p):
         loc, scale = nets.dist(p, stats, demos.obs)
@@ -317,12 +317,10 @@ def test_demo_term_reaches_the_policy_scale_only_if_it_fits_scale(synthetic, alg
     the learned scale vector; off, the objective's scale gradient is the RL term's alone, while
     its value and the first layer's gradient still carry the demo term."""
     from lfnd_jax.algos import ppo, trpo
-    from conftest import trpo_hyper
 
     nets, params, stats, batch, demos, _, _ = synthetic
     if algo == "ppo":
-        hp = ppo.PPOHyper(clip_eps=0.2, value_cost=0.5, entropy_cost=0.01, lam=1.0, normalize_advantage=True,
-                          num_epochs=1, num_minibatches=1, demo_batch_size=32, demo_fits_scale=fits_scale)
+        hp = ppo_hyper(demo_fits_scale=fits_scale)
         objective = lambda p, d: ppo.loss_fn(p, nets, stats, hp, batch, d)
     else:
         hp = trpo_hyper(demo_fits_scale=fits_scale)
