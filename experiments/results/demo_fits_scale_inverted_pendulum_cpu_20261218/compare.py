@@ -1,6 +1,7 @@
-"""The table of this directory's README: for each (algo, noise ratio) directory and variant, the
+"""The tables of this directory's README: for each (algo, noise ratio) directory and variant, the
 eval-return curve's mean, its max and its final value (each mean ± std over the seeds) with
-`method.demo_fits_scale` true (`true/`) and false (`false/`).
+`method.demo_fits_scale` true (`true/`) and false (`false/`), and, for TRPO's LfND and LfND-noW,
+both again with `algo.kl_on_demos=false` (`kl_on_demos_false/{true,false}/`).
 
     PYTHONPATH=. python experiments/results/demo_fits_scale_inverted_pendulum_cpu_20261218/compare.py
 """
@@ -21,14 +22,17 @@ def row(path: Path) -> str:
 
 
 def main() -> None:
-    print("| algo | noise ratio | method | demo_fits_scale | curve mean | max | final |")
-    print("|---|---|---|---|---|---|---|")
+    print("| algo | noise ratio | method | kl_on_demos | demo_fits_scale | curve mean | max | final |")
+    print("|---|---|---|---|---|---|---|---|")
     for case in sorted(p for p in HERE.iterdir() if p.is_dir() and (p / "false").is_dir()):
         algo, ratio = case.name.split("_nr")
+        kl_settings = {"true": case, "false": case / "kl_on_demos_false"} if algo == "trpo" else {"-": case}
         for variant in ("lfnd", "lfnd_now", "il", "lba"):
-            for setting in ("true", "false"):
-                path = case / setting / f"{variant}.json"
-                print(f"| {algo} | {ratio} | {variant} | {setting} | {row(path)} |")
+            for kl, runs in kl_settings.items():
+                for setting in ("true", "false"):
+                    path = runs / setting / f"{variant}.json"
+                    if path.exists():
+                        print(f"| {algo} | {ratio} | {variant} | {kl} | {setting} | {row(path)} |")
 
 
 if __name__ == "__main__":
