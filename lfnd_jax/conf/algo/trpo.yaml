@@ -20,8 +20,7 @@
 # false: the line search cuts most steps by 2^5-2^8 and 1 of 6 seeds never learns; true: full
 # steps are accepted and all 6 balance the pole (1000).
 # At size=cpu (3 seeds, 3e5 steps, default demo_fits_scale) false lowered LfND's and LfND-noW's
-# curve means by 29-230
-# (experiments/results/demo_fits_scale_inverted_pendulum_cpu_20261218/).
+# curve means by 29-230 (experiments/results/demo_fits_scale_inverted_pendulum_cpu_20261218/).
 name: trpo
 gae_lambda: 0.95
 normalize_advantage: true
