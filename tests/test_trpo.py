@@ -194,15 +194,25 @@ def _np_total_kl(nets, old, new, stats, batch, demos):
     return kl
 
 
-@pytest.mark.parametrize("with_demos", [False, True], ids=["rl", "lfnd"])
-def test_update_stays_in_trust_region_and_improves(synthetic, with_demos):
+@pytest.mark.parametrize(
+    "with_demos, kl_on_demos", [(False, True), (True, True), (True, False)], ids=["rl", "lfnd", "lfnd_agent_states_kl"]
+)
+def test_update_stays_in_trust_region_and_improves(synthetic, with_demos, kl_on_demos):
+    """The constrained KL is the agent states' plus, with `kl_on_demos`, the demo states'; with
+    `kl_on_demos=False` (the paper's Eq. 3) the agent states' alone, though the step moves the
+    policy on the demo states too."""
     nets, params, stats, batch, demos, optimizer, update = synthetic
     demos = demos if with_demos else None
-    hp = trpo_hyper()
+    hp = trpo_hyper(kl_on_demos=kl_on_demos)
     new, _, m = update(params, optimizer.init(params.value), optimizer, nets, stats, hp, batch, demos, jax.random.PRNGKey(2))
-    kl = _np_total_kl(nets, params, new, stats, batch, demos)
+    kl = _np_total_kl(nets, params, new, stats, batch, demos if kl_on_demos else None)
     assert 0 < kl <= hp.max_kl * (1 + KL_RTOL), kl
     np.testing.assert_allclose(m["kl"], kl, rtol=KL_RTOL)
+    if not kl_on_demos:
+        demo_kl = _np_total_kl(nets, params, new, stats, demos, None)
+        # Measured: 0.0133 on the demo states, 0.0069 on the agent's: a step that the trust region
+        # over both (kl_on_demos=True) would not have taken.
+        assert kl + demo_kl > hp.max_kl, (kl, demo_kl)
     before = _np_objective(nets, params, stats, batch, demos, hp)
     after = _np_objective(nets, new, stats, batch, demos, hp)
     assert after < before, (before, after)
