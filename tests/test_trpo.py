@@ -209,10 +209,10 @@ def test_update_stays_in_trust_region_and_improves(synthetic, with_demos, kl_on_
     assert 0 < kl <= hp.max_kl * (1 + KL_RTOL), kl
     np.testing.assert_allclose(m["kl"], kl, rtol=KL_RTOL)
     if not kl_on_demos:
-        demo_kl = _np_total_kl(nets, params, new, stats, demos, None)
-        # Measured: 0.0133 on the demo states, 0.0069 on the agent's: a step that the trust region
-        # over both (kl_on_demos=True) would not have taken.
-        assert kl + demo_kl > hp.max_kl, (kl, demo_kl)
+        # Measured: 0.0069 on the agent's states + 0.0133 on the demo states: a step that the trust
+        # region over both (kl_on_demos=True) would not have taken.
+        both = _np_total_kl(nets, params, new, stats, batch, demos)
+        assert both > hp.max_kl, (kl, both)
     before = _np_objective(nets, params, stats, batch, demos, hp)
     after = _np_objective(nets, new, stats, batch, demos, hp)
     assert after < before, (before, after)
