@@ -88,7 +88,8 @@ class Trainer:
     evaluate: Callable[[TrainState], tuple[TrainState, Metrics]]  # draws its key from the state
     evaluate_params: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # one policy
     evaluate_snapshots: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # S stacked policies, S keys
-    evaluate_in_turn: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # the same figures, one at a time
+    evaluate_in_one_rollout: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # the accelerators' order
+    evaluate_in_turn: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # the CPU's order, the same figures
     chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Metrics]]]
     train: Callable[..., tuple[TrainState, Metrics]]  # (key, demos, weights=None)
 
@@ -359,7 +360,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         _require_demos(m.name, demos)
         return method_iteration(state, demos)
 
-    def evaluate_snapshots(params: Params, stats: norm.RunningStats, keys: jax.Array) -> Metrics:
+    def evaluate_in_one_rollout(params: Params, stats: norm.RunningStats, keys: jax.Array) -> Metrics:
         """Deterministic policy (tanh of the mean) of each of S snapshots (the leading axis of
         `params`, `stats` and `keys`) for one episode in each of `num_eval_envs` envs; metrics of
         shape (S,).
@@ -394,16 +395,23 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         return dict(eval_return=ret.mean(1), eval_return_std=ret.std(1), eval_length=length.mean(1) * e.action_repeat)
 
     def evaluate_params(params: Params, stats: norm.RunningStats, key: jax.Array) -> Metrics:
-        """`evaluate_snapshots` of one policy: scalar metrics."""
+        """`evaluate_in_one_rollout` of one policy: scalar metrics."""
         stacked = jax.tree.map(lambda x: x[None], (params, stats, key))
-        return jax.tree.map(lambda x: x[0], evaluate_snapshots(*stacked))
+        return jax.tree.map(lambda x: x[0], evaluate_in_one_rollout(*stacked))
 
     def evaluate_in_turn(params: Params, stats: norm.RunningStats, keys: jax.Array) -> Metrics:
-        """`evaluate_snapshots`' figures, one snapshot after another (a `lax.map` of
+        """`evaluate_in_one_rollout`'s figures, one snapshot after another (a `lax.map` of
         `evaluate_params`): each evaluation stops at its own longest episode instead of all of
         them stepping (masked) until the longest of any snapshot's, which is the cheaper order
         where an env step costs in proportion to the envs stepped (the CPU)."""
         return jax.lax.map(lambda snapshot: evaluate_params(*snapshot), (params, stats, keys))
+
+    def evaluate_snapshots(params: Params, stats: norm.RunningStats, keys: jax.Array) -> Metrics:
+        """S snapshots' evaluations in the order that is cheaper on the default backend: in turn on
+        the CPU, in one rollout elsewhere (on a GPU an MJX step takes about as long for a few envs
+        as for thousands)."""
+        order = evaluate_in_turn if jax.default_backend() == "cpu" else evaluate_in_one_rollout
+        return order(params, stats, keys)
 
     def eval_key(state: TrainState) -> tuple[TrainState, jax.Array]:
         key, k_eval = jax.random.split(state.key)
@@ -427,10 +435,10 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         the same as a loop of `chunk`.
 
         The policy after every `iters_per_eval` iterations is kept, and all of them are evaluated
-        after training in one rollout (`evaluate_snapshots`): an evaluation is up to `episode_length`
-        sequential env steps (often more than the training between two of them), and on a GPU
-        the simulator's step takes about as long for a few envs as for thousands. On the CPU,
-        where it does not, they are evaluated in turn (`evaluate_in_turn`, the same figures): on
+        after training (`evaluate_snapshots`): an evaluation is up to `episode_length` sequential
+        env steps (often more than the training between two of them), and on a GPU the
+        simulator's step takes about as long for a few envs as for thousands, so all evaluations
+        step together in one rollout. On the CPU, where it does not, they run in turn: on
         the 2-core development CPU a 1-seed walker2d sweep (`variants=rl size=cpu
         num_timesteps=3e5`, compile excluded) ran in 148.3 s with the one rollout and in 73.8 s
         in turn (2026-12-18, two commands 15 minutes apart).
@@ -443,11 +451,14 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
             return state, (metrics, (state.params, state.normalizer, k_eval))
 
         state, (per_iter, snapshots) = jax.lax.scan(train_chunk, state, None, length=sched.num_evals)
-        per_eval = (evaluate_in_turn if jax.default_backend() == "cpu" else evaluate_snapshots)(*snapshots)
+        per_eval = evaluate_snapshots(*snapshots)
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 
-    return Trainer(cfg, sched, networks, bound, instances, init, iteration, iterations, evaluate, evaluate_params, evaluate_snapshots, evaluate_in_turn, chunk, train)
+    return Trainer(
+        cfg, sched, networks, bound, instances, init, iteration, iterations, evaluate, evaluate_params,
+        evaluate_snapshots, evaluate_in_one_rollout, evaluate_in_turn, chunk, train,
+    )
 
 
 def make_train_fn(cfg: Any, env: Env, demos: Optional[Any] = None) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:

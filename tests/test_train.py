@@ -181,14 +181,14 @@ def test_train_evaluates_its_snapshots_as_a_loop_of_chunks_does(pendulum_env, no
 
 
 def test_snapshots_evaluated_in_turn_or_in_one_rollout_agree(pendulum_env):
-    """`evaluate_in_turn` (the CPU's order in `train`) and `evaluate_snapshots` (one rollout, the
-    accelerators') give the same figures for snapshots whose episodes end at different times."""
+    """`evaluate_in_turn` (the CPU's order in `evaluate_snapshots`) and `evaluate_in_one_rollout`
+    (the accelerators') give the same figures for snapshots whose episodes end at different times."""
     trainer = make_trainer(compose_config(PENDULUM + ["method=rl"]), pendulum_env)
     stats = jax.tree.map(lambda x: jnp.stack([x] * 3), trainer.init(jax.random.key(0)).normalizer)
     params = jax.vmap(trainer.networks.init)(jax.random.split(jax.random.PRNGKey(5), 3))
     keys = jax.random.split(jax.random.PRNGKey(7), 3)
     in_turn = jax.jit(trainer.evaluate_in_turn)(params, stats, keys)
-    at_once = jax.jit(trainer.evaluate_snapshots)(params, stats, keys)
+    at_once = jax.jit(trainer.evaluate_in_one_rollout)(params, stats, keys)
     assert np.ptp(at_once["eval_length"]) > 0  # the snapshots' episodes last different times
     for name in ("eval_return", "eval_return_std", "eval_length"):
         np.testing.assert_allclose(in_turn[name], at_once[name], rtol=1e-5, atol=1e-5)
