@@ -57,22 +57,42 @@ class Program(NamedTuple):
     args: tuple
 
 
+def batched(fn: Callable, in_axes: tuple) -> Callable:
+    """`jax.vmap(fn, in_axes)` (each of `in_axes` 0 or None), except on the CPU: there the same
+    outputs come from a `lax.map`, one element after another, because an MJX step's cost grows
+    faster than its batch (on the 2-core development CPU, 2026-12-18: 6,075 walker2d env steps/s
+    at 32 envs, 2,087 at 48 and 2,096 at 96), so `vmap`-ed seeds (3 x 32 envs) trained 2.87x
+    slower than one seed after another."""
+    if jax.default_backend() != "cpu":
+        return jax.vmap(fn, in_axes=in_axes)
+
+    def one_after_another(*args):
+        def one(mapped):
+            rest = iter(mapped)
+            return fn(*(next(rest) if axis == 0 else a for a, axis in zip(args, in_axes)))
+
+        return jax.lax.map(one, tuple(a for a, axis in zip(args, in_axes) if axis == 0))
+
+    return one_after_another
+
+
 def program(
     train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int, weights: Optional[Sequence[WeightSpec]] = None
 ) -> Program:
     """Seeds 0..n-1 of one config on every demo set, as one program: the sets' instances stacked
-    (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))`, outputs
-    with leading axes [set, seed]; `sets=None` (method=rl) trains the seeds once, as one set
-    without demos. `weights` (lfnd, lfnd_now), one per set, is each set's weighting in place of
-    the config's, so runs that differ only in their weighting share the program."""
+    (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))` (`batched`:
+    on the CPU a `lax.map` instead of each `vmap`), outputs with leading axes [set, seed];
+    `sets=None` (method=rl) trains the seeds once, as one set without demos. `weights` (lfnd,
+    lfnd_now), one per set, is each set's weighting in place of the config's, so runs that
+    differ only in their weighting share the program."""
     trainer = make_trainer(train_cfg, env)
     keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
-    over_seeds = jax.vmap(trainer.train, in_axes=(0, None, None))
+    over_seeds = batched(trainer.train, (0, None, None))
     if sets is None:
         return Program(jax.jit(lambda k: jax.tree.map(lambda x: x[None], over_seeds(k, None, None))), (keys,))
     stacked = demos_lib.stack([trainer.instances(d) for d in sets])
     specs = None if weights is None else jax.tree.map(lambda *x: jnp.stack(x), *weights)
-    return Program(jax.jit(jax.vmap(over_seeds, in_axes=(None, 0, None if specs is None else 0))), (keys, stacked, specs))
+    return Program(jax.jit(batched(over_seeds, (None, 0, None if specs is None else 0))), (keys, stacked, specs))
 
 
 def weight_spec_of(train_cfg) -> Optional[WeightSpec]:

@@ -1,7 +1,8 @@
 """`python -m experiments.sweep study=table env=walker2d algo=ppo seeds=5 out=DIR [-- TRAINER_OVERRIDES]`.
 
 Runs the variants of one study on one (env, algo): each variant is all its seeds `vmap`-ed in
-one jitted program (seed s is `python -m lfnd_jax.train seed=s` up to float rounding), and
+one jitted program (on the CPU a `lax.map`, one seed after another: `programs.batched`; seed s
+is `python -m lfnd_jax.train seed=s` up to float rounding, which training amplifies), and
 writes `DIR/<env>_<algo>[_nr<ratio>]/<variant>.json` (eval-return curves per seed,
 per-evaluation means of the demo-weight metrics, timings, device, git revision, the overrides).
 A variant whose file exists is skipped, so a study can be run in pieces that fit a time limit and
