@@ -12,6 +12,8 @@
 # The sweeps skip variants whose JSON is already in OUT, so a second command with the same OUT
 # (a copy of the first's files) finishes what the first could not.
 # Usage: experiments/acceptance_runs.sh SECONDS OUT [skip_experts]
+# On the device tool, OUT must lie outside $OUT (which brings back 8 files, 2 folders deep at
+# most): `... 540 /tmp/acc; tar czf $OUT/acc.tgz -C /tmp acc` (experiments/README.md).
 set -u
 . "$(dirname "$0")/launch.sh"
 T=$1 out=$2
