@@ -441,7 +441,7 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         step together in one rollout. On the CPU, where it does not, they run in turn: on
         the 2-core development CPU a 1-seed walker2d sweep (`variants=rl size=cpu
         num_timesteps=3e5`, compile excluded) ran in 148.3 s with the one rollout and in 73.8 s
-        in turn (2026-12-18, two commands 15 minutes apart).
+        in turn (2026-12-18, two commands minutes apart).
         """
         state = init(key, demos, weights)
 
