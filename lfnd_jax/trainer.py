@@ -403,7 +403,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         """`evaluate_in_one_rollout`'s figures, one snapshot after another (a `lax.map` of
         `evaluate_params`): each evaluation stops at its own longest episode instead of all of
         them stepping (masked) until the longest of any snapshot's, which is the cheaper order
-        where an env step costs in proportion to the envs stepped (the CPU)."""
+        where an env step costs at least in proportion to the envs stepped (the CPU; MJX's
+        step there grows faster than its batch, `experiments.programs.batched`)."""
         return jax.lax.map(lambda snapshot: evaluate_params(*snapshot), (params, stats, keys))
 
     def evaluate_snapshots(params: Params, stats: norm.RunningStats, keys: jax.Array) -> Metrics:
