@@ -16,11 +16,31 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.options import STUDIES
+
+
+def load_result(path: Path) -> dict:
+    """One `experiments.sweep` variant file; a `ValueError` naming the file for anything else."""
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"{path}: unreadable ({err})") from None
+    missing = [k for k in ("variant", "eval_return", "env_steps", "seeds") if not isinstance(result, dict) or k not in result]
+    if missing:
+        raise ValueError(f"{path}: not an experiments.sweep result (no {', '.join(missing)}); keep other files out of the group folders")
+    return result
+
+
+# Columns in the studies' order (Table 1-2's, then the weighting study's); other names after, sorted.
+VARIANT_ORDER = list(dict.fromkeys(name for study in STUDIES.values() for name in study))
+
 
 def load_group(group_dir: Path) -> dict[str, dict]:
-    """The variant files of one group, by variant name, in the order they were written."""
-    files = sorted(group_dir.glob("*.json"), key=lambda p: p.stat().st_mtime)
-    return {r["variant"]: r for r in (json.loads(p.read_text()) for p in files)}
+    """The variant files of one group, by variant name, in `VARIANT_ORDER` (not the files' times,
+    which a copy or a checkout changes)."""
+    results = {r["variant"]: r for r in map(load_result, sorted(group_dir.glob("*.json")))}
+    rank = {name: i for i, name in enumerate(VARIANT_ORDER)}
+    return {v: results[v] for v in sorted(results, key=lambda v: (rank.get(v, len(rank)), v))}
 
 
 def statistics(result: dict) -> dict[str, np.ndarray]:
@@ -102,7 +122,7 @@ def main(argv: list[str]) -> int:
         return 2
     try:
         print(report(Path(argv[0])))
-    except FileNotFoundError as err:
+    except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -16,6 +16,7 @@ from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
 from experiments.options import STUDIES, resolved
 from experiments.programs import mean_per_eval
+from experiments.report import main as report_main
 from experiments.report import report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -153,6 +154,23 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     text = report(tmp_path)
     assert "## Table 1" in text and "## Table 2" in text and "| cartpole_ppo_nr0.2 |" in text
     assert (tmp_path / "cartpole_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ('{"env": "walker2d", "evals": []}', "not an experiments.sweep result (no variant, eval_return, env_steps, seeds)"),
+        ("{not json", "unreadable (Expecting property name"),
+    ],
+)
+def test_report_names_a_file_that_is_not_a_sweep_result(tmp_path, capsys, content, message):
+    """A stray JSON in a group folder (a trainer's summary.json, a broken file) is one error line
+    naming it, exit 2, not a KeyError trace."""
+    (tmp_path / "walker2d_ppo").mkdir()
+    (tmp_path / "walker2d_ppo" / "summary.json").write_text(content)
+    assert report_main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {tmp_path / 'walker2d_ppo' / 'summary.json'}: {message}") and err.count("\n") == 1
 
 
 def test_noise_identification_at_toy_size(tmp_path, noisy_demos):
