@@ -32,7 +32,7 @@ POLICY_SCALES = ("learned", "state")  # networks.policy_mlp
 # keep its default, so that a setting the run would ignore is an error rather than a no-op.
 METHOD_KEYS = {
     "rl": (),
-    "lfnd": ("weighting", "delta", "lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size", "demo_fits_scale"),
+    "lfnd": ("weighting", "delta", "unit_mean_weights", "lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size", "demo_fits_scale"),
     "lfnd_now": ("lam", "bootstrap_truncated", "normalize_with_demos", "demo_batch_size", "demo_fits_scale"),
     "il": ("demo_batch_size", "demo_fits_scale"),
     "lba": ("pretrain_steps", "demo_batch_size", "freeze_statistics", "demo_fits_scale"),
@@ -97,6 +97,7 @@ class MethodConfig:
     name: str = "rl"
     weighting: str = "linear"  # one_zero | linear | log | uniform (Eqs. 5-7)
     delta: float = 10.0  # the linear form's delta (Eq. 6)
+    unit_mean_weights: bool = False  # lfnd: train on w / mean(w) over the set, Eqs. 5-7's ranking at LfND-noW's scale (beyond the paper)
     lam: float = 1.0  # the trade-off lambda of Eq. 1: loss = l_d + lam * l_e
     bootstrap_truncated: bool = False  # lfnd, lfnd_now: Q of a demo cut by the time limit goes on with the critic's V (beyond the paper)
     normalize_with_demos: bool = False  # lfnd, lfnd_now: observation statistics start from the demo states, as IL's and LbA's do (beyond the paper)

@@ -254,7 +254,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
 
     def demo_weights(state: TrainState, stats: norm.RunningStats, demos: demos_lib.DemoInstances):
         """Eqs. 5-7 for every demo instance (0 in the padding), and their statistics over the
-        valid ones; V is converted from the critic's scaled units. AUROC is NaN for a set
+        valid ones (before `method.unit_mean_weights` rescales the trained ones); V is converted
+        from the critic's scaled units. AUROC is NaN for a set
         without noisy flags (all False: no negatives)."""
         v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
         q = weighting.bootstrap_truncated(demos, v, e.discounting) if m.bootstrap_truncated else demos.q
@@ -263,13 +264,14 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         w = jnp.where(demos.valid, weighting.demo_weights(q, v, w_form, w_delta), 0.0)
         per_traj = weighting.trajectory_means(w, demos.traj_index, demos.num_trajectories, demos.valid)
         mean = lambda x: losses.masked_mean(x, demos.valid)
+        trained_w = weighting.unit_mean(w, demos.valid) if m.unit_mean_weights else w
         stats_out = dict(
             demo_weight_mean=mean(w),
             demo_weight_pos_frac=mean(w > 0),
             demo_gain_mean=mean(q - v),
             demo_auroc=weighting.auroc(per_traj, ~demos.noisy),
         )
-        return ppo.DemoBatch(demos.observations, demos.actions, w, demos.valid), stats_out
+        return ppo.DemoBatch(demos.observations, demos.actions, trained_w, demos.valid), stats_out
 
     def no_demos(state: TrainState, stats: norm.RunningStats, demos: Demos) -> tuple[None, Metrics]:
         return None, {}

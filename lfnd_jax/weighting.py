@@ -52,6 +52,14 @@ def demo_weights(q: jax.Array, v: jax.Array, form: Union[str, jax.Array], delta:
     return by_form[form_index(form)] if isinstance(form, str) else jnp.stack(by_form)[form]
 
 
+def unit_mean(w: jax.Array, valid: jax.Array) -> jax.Array:
+    """`w` divided by its mean over the valid instances: the same ranking of the demonstrations at
+    LfND-noW's scale (mean 1), so the demo term weighs as much as LfND-noW's whatever the
+    rewards' units (beyond the paper; `method.unit_mean_weights`). All-zero weights stay 0."""
+    mean = jnp.sum(jnp.where(valid, w, 0.0)) / jnp.maximum(jnp.sum(valid), 1)
+    return jnp.where(mean > 0, w / jnp.where(mean > 0, mean, 1.0), 0.0)
+
+
 def bootstrap_truncated(demos: Any, v: jax.Array, gamma: float) -> jax.Array:
     """The Q of a set's instances (`DemoInstances`), those of time-limit-truncated trajectories
     with the critic's estimate of what lies past the cut (an option beyond the paper, whose Q

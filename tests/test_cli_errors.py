@@ -31,6 +31,7 @@ CASES = [
     (P + ["method=lfnd", "method.delta=-1"], "method.delta must be > 0, got -1.0"),
     (P + ["method=lfnd", "method.lam=-0.5"], "method.lam must be >= 0, got -0.5"),
     (P + ["method=il", "method.delta=5"], "method.delta does not apply to method=il, which reads method.demo_batch_size, method.demo_fits_scale; method.delta is for method=lfnd"),
+    (P + ["method=lfnd_now", "method.unit_mean_weights=true"], "method.unit_mean_weights does not apply to method=lfnd_now, which reads method.lam, method.bootstrap_truncated, method.normalize_with_demos, method.demo_batch_size, method.demo_fits_scale; method.unit_mean_weights is for method=lfnd"),
     (P + ["method=rl", "method.normalize_with_demos=true"], "method.normalize_with_demos does not apply to method=rl, which reads no method.* keys; method.normalize_with_demos is for method=lfnd/lfnd_now"),
     (P + ["method=lfnd", "method.weighting=log", "method.delta=20"], "method.delta is the linear weighting's (Eq. 6) and method.weighting is 'log'"),
     (P + ["method=rl", "size.num_envs=5"], "size.num_envs (5) must divide size.batch_size * size.num_minibatches (64)"),

@@ -24,7 +24,7 @@ from lfnd_jax import normalize as norm
 from lfnd_jax.config import ConfigError
 from lfnd_jax.demos import DemoError
 from lfnd_jax.rollout import gae
-from lfnd_jax.weighting import auroc, bootstrap_truncated, demo_weights, trajectory_means, weight_spec
+from lfnd_jax.weighting import auroc, bootstrap_truncated, demo_weights, trajectory_means, unit_mean, weight_spec
 
 F32 = dict(rtol=1e-5, atol=1e-6)
 
@@ -79,6 +79,15 @@ def test_weights_use_q_minus_v():
     np.testing.assert_array_equal(demo_weights(q, v, "one_zero"), [1, 1, 0])
     np.testing.assert_allclose(demo_weights(q, v, "linear", 10.0), [0.2, 0, 0], **F32)
     np.testing.assert_allclose(demo_weights(q, v, "log"), [math.log(2), 0, 0], **F32)
+
+
+def test_unit_mean_weights_keep_the_ranking_at_mean_one_over_the_valid_instances():
+    """`method.unit_mean_weights`: w = [0, 2, 6 | 40 padding] has valid mean 8/3, so [0, 0.75,
+    2.25]; the padding's weight is divided alike (the demo loss masks it); all-zero stays 0."""
+    w = jnp.asarray([0.0, 2.0, 6.0, 40.0])
+    valid = jnp.asarray([True, True, True, False])
+    np.testing.assert_allclose(unit_mean(w, valid), [0.0, 0.75, 2.25, 15.0], **F32)
+    np.testing.assert_array_equal(unit_mean(jnp.zeros(3), jnp.ones(3, bool)), [0.0, 0.0, 0.0])
 
 
 @pytest.mark.parametrize("form", ["one_zero", "linear", "log", "uniform"])
