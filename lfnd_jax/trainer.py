@@ -255,8 +255,8 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
     def demo_weights(state: TrainState, stats: norm.RunningStats, demos: demos_lib.DemoInstances):
         """Eqs. 5-7 for every demo instance (0 in the padding), and their statistics over the
         valid ones (before `method.unit_mean_weights` rescales the trained ones); V is converted
-        from the critic's scaled units. AUROC is NaN for a set
-        without noisy flags (all False: no negatives)."""
+        from the critic's scaled units. AUROC is NaN for a set without noisy flags (all False:
+        no negatives)."""
         v = networks.values(state.params, stats, demos.observations) / e.reward_scaling
         q = weighting.bootstrap_truncated(demos, v, e.discounting) if m.bootstrap_truncated else demos.q
         spec = state.weighting  # the config's form and delta are constants; a given spec is data

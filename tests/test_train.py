@@ -96,6 +96,26 @@ def test_bootstrap_truncated_changes_only_the_weights_of_cut_trajectories(pendul
     assert not np.allclose(on[cut], off[cut])
 
 
+def test_unit_mean_weights_make_the_update_independent_of_delta(pendulum_env, noisy_demos):
+    """`method.unit_mean_weights`: the linear form's δ only scales w, so with w / mean(w) one
+    iteration from the same state gives the same parameters for δ = 10 and δ = 1000, while the
+    reported weights (Eq. 6's) still differ 100-fold; without it, δ changes the update."""
+
+    def one_iteration(delta: float, unit_mean: bool):
+        cfg = compose_config(PENDULUM + ["method=lfnd", f"method.delta={delta}", f"method.unit_mean_weights={str(unit_mean).lower()}"])
+        trainer = make_trainer(cfg, pendulum_env, noisy_demos)
+        state = jax.jit(trainer.init)(jax.random.key(0), trainer.demos)
+        state, metrics = jax.jit(trainer.iteration)(state, trainer.demos)
+        return jax.device_get((state.params, metrics["demo_weight_mean"]))
+
+    (p10, w10), (p1000, w1000) = one_iteration(10.0, True), one_iteration(1000.0, True)
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6), p10, p1000)
+    np.testing.assert_allclose(w10, 100 * w1000, rtol=1e-5)
+    raw10, _ = one_iteration(10.0, False)
+    raw1000, _ = one_iteration(1000.0, False)
+    assert not all(jax.tree.leaves(jax.tree.map(lambda a, b: np.allclose(a, b, rtol=1e-4, atol=1e-6), raw10, raw1000)))
+
+
 def test_normalize_with_demos_starts_the_statistics_from_the_demo_states(pendulum_env, noisy_demos):
     """`method.normalize_with_demos`: LfND's observation statistics start as the valid demo
     states' count, mean and variance (by hand with numpy), and the first rollout folds into
