@@ -32,15 +32,14 @@ def load_result(path: Path) -> dict:
 
 
 # Columns in the studies' order (Table 1-2's, then the weighting study's); other names after, sorted.
-VARIANT_ORDER = list(dict.fromkeys(name for study in STUDIES.values() for name in study))
+VARIANT_RANK = {name: i for i, name in enumerate(dict.fromkeys(name for study in STUDIES.values() for name in study))}
 
 
 def load_group(group_dir: Path) -> dict[str, dict]:
-    """The variant files of one group, by variant name, in `VARIANT_ORDER` (not the files' times,
-    which a copy or a checkout changes)."""
+    """The variant files of one group, by variant name, in `VARIANT_RANK`'s order (not the files'
+    times, which a copy or a checkout changes)."""
     results = {r["variant"]: r for r in map(load_result, sorted(group_dir.glob("*.json")))}
-    rank = {name: i for i, name in enumerate(VARIANT_ORDER)}
-    return {v: results[v] for v in sorted(results, key=lambda v: (rank.get(v, len(rank)), v))}
+    return {v: results[v] for v in sorted(results, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))}
 
 
 def statistics(result: dict) -> dict[str, np.ndarray]:

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from lfnd_jax.config import WEIGHTINGS, ConfigError
+from lfnd_jax.losses import masked_mean
 
 
 @struct.dataclass
@@ -56,7 +57,7 @@ def unit_mean(w: jax.Array, valid: jax.Array) -> jax.Array:
     """`w` divided by its mean over the valid instances: the same ranking of the demonstrations at
     LfND-noW's scale (mean 1), so the demo term weighs as much as LfND-noW's whatever the
     rewards' units (beyond the paper; `method.unit_mean_weights`). All-zero weights stay 0."""
-    mean = jnp.sum(jnp.where(valid, w, 0.0)) / jnp.maximum(jnp.sum(valid), 1)
+    mean = masked_mean(w, valid)  # NaN for a set without valid instances: then 0, as for all-zero w
     return jnp.where(mean > 0, w / jnp.where(mean > 0, mean, 1.0), 0.0)
 
 

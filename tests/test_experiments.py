@@ -16,8 +16,7 @@ from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
 from experiments.options import STUDIES, resolved
 from experiments.programs import mean_per_eval
-from experiments.report import main as report_main
-from experiments.report import report
+from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
 from experiments.weight_groups import instance_groups
