@@ -87,9 +87,12 @@ def test_an_env_without_a_shipped_set_is_one_clear_error(monkeypatch, tmp_path):
         load_demos("walker2d")
 
 
-def test_pick_immature_is_closest_to_a_third():
+def test_pick_immature_is_closest_to_a_third_of_the_way_from_the_untrained_return():
     assert pick_immature([10.0, 100.0, 35.0, 60.0, 30.0], expert_index=1) == 2  # |35 - 100/3| < |30 - 100/3|
     assert pick_immature([5.0], expert_index=0) == 0
+    # humanoidstandup-like: the untrained policy scores 80, so the target is 80 + (110 - 80)/3 = 90.
+    assert pick_immature([82.0, 110.0, 91.0, 96.0], expert_index=1, floor=80.0) == 2
+    assert pick_immature([82.0, 110.0, 91.0, 96.0], expert_index=1) == 0  # the floor-0 target, 36.7, is below them all
 
 
 def test_expert_and_immature_files(policies):
@@ -103,7 +106,7 @@ def test_expert_and_immature_files(policies):
     returns = [s["eval_return"] for s in summary["snapshots"]]
     assert len(returns) == summary["schedule"]["num_evals"] >= 2 and all(np.isfinite(returns))
     assert expert.meta["eval_return"] == max(returns)
-    assert immature.meta["eval_return"] == returns[pick_immature(returns, returns.index(max(returns)))]
+    assert immature.meta["eval_return"] == returns[pick_immature(returns, returns.index(max(returns)), summary["untrained"]["eval_return"])]
     assert (policies["expert"].parent / "run" / "learning_curve.png").stat().st_size > 0
 
 

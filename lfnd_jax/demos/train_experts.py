@@ -5,8 +5,10 @@ every one of the schedule's `num_evals` chunks. Training itself does not stop to
 it is done, all snapshots are evaluated together, `vmap`-ed in one program (`num_eval_envs`
 deterministic episodes each), because an episode of 1000 sequential steps costs the same wall
 time for one policy as for forty. The expert is the snapshot with the best eval return; the
-immature policy is the one whose eval return is closest to a third of the expert's (the paper's
-"immature agent"). Both are written as policy files to DIR (default
+immature policy is the one whose eval return is closest to a third of the way from the untrained
+policy's (evaluated with them) to the expert's (the paper's "immature agent"; where an untrained
+policy scores about 0, as in all the paper's envs but humanoidstandup, a third of the expert's;
+humanoidstandup pays ~8,000 for lying still, above a third of an expert's). Both are written as policy files to DIR (default
 `lfnd_jax/data/policies/<env>/`), their eval returns in the files' meta; DIR/run gets the
 resolved config, `summary.json` (schedule, timings, every snapshot's returns) and
 `learning_curve.png`.
@@ -40,9 +42,10 @@ from lfnd_jax.host_loop import mean_train_return, plot_curve, policy_meta, run_i
 from lfnd_jax.trainer import make_trainer
 
 
-def pick_immature(returns: list[float], expert_index: int, fraction: float = 1 / 3) -> int:
-    """Index of the snapshot whose return is closest to `fraction` of the expert's."""
-    target = fraction * returns[expert_index]
+def pick_immature(returns: list[float], expert_index: int, floor: float = 0.0, fraction: float = 1 / 3) -> int:
+    """Index of the snapshot whose return is closest to `fraction` of the way from `floor` (the
+    untrained policy's return) to the expert's."""
+    target = floor + fraction * (returns[expert_index] - floor)
     candidates = [i for i in range(len(returns)) if i != expert_index] or [expert_index]
     return min(candidates, key=lambda i: abs(returns[i] - target))
 
@@ -69,6 +72,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
 
     t0 = time.time()
     state = jax.jit(trainer.init)(jax.random.key(cfg.seed))
+    untrained = jax.device_get((state.params, state.normalizer))
     iterations = jax.jit(trainer.iterations, donate_argnums=0).lower(state).compile()
     log(f"compiled in {time.time() - t0:.1f} s")
     snapshots, chunks, train_time = [], [], 0.0
@@ -90,14 +94,19 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         )
 
     t = time.time()
-    stacked = jax.tree.map(lambda *xs: np.stack(xs), *snapshots)
-    keys = jnp.broadcast_to(jax.random.key(cfg.seed + 1), (len(snapshots),))
+    stacked = jax.tree.map(lambda *xs: np.stack(xs), untrained, *snapshots)
+    keys = jnp.broadcast_to(jax.random.key(cfg.seed + 1), (len(snapshots) + 1,))
     evals = jax.device_get(jax.jit(trainer.evaluate_snapshots)(*stacked, keys))
     eval_time = time.time() - t
+    untrained_eval = {k: float(v[0]) for k, v in evals.items()}
     for c, chunk in enumerate(chunks):
-        chunk.update({k: float(v[c]) for k, v in evals.items()})
+        chunk.update({k: float(v[c + 1]) for k, v in evals.items()})
     returns = [chunk["eval_return"] for chunk in chunks]
-    log(f"evaluated {len(chunks)} snapshots × {sched.num_eval_envs} episodes in {eval_time:.1f} s: " + ", ".join(f"{r:.0f}" for r in returns))
+    log(
+        f"evaluated {len(chunks)} snapshots and the untrained policy × {sched.num_eval_envs} episodes in {eval_time:.1f} s: "
+        + ", ".join(f"{r:.0f}" for r in returns)
+        + f" (untrained {untrained_eval['eval_return']:.0f})"
+    )
 
     summary = dict(
         **identity,
@@ -107,6 +116,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         time_budget_s=time_budget_s,
         stopped_early=len(chunks) < sched.num_evals,
         eval_seconds=eval_time,
+        untrained=untrained_eval,
         snapshots=chunks,
     )
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
@@ -120,7 +130,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
     )
     expert = max(range(len(returns)), key=returns.__getitem__)
     written = {}
-    for role, index in (("expert", expert), ("immature", pick_immature(returns, expert))):
+    for role, index in (("expert", expert), ("immature", pick_immature(returns, expert, untrained_eval["eval_return"]))):
         params, normalizer = snapshots[index]
         chunk = chunks[index]
         meta = policy_meta(
