@@ -1,27 +1,27 @@
 #!/usr/bin/env bash
-# The GPU runs that issues 3, 4 and 5 are accepted on, as three processes side by side on one
-# accelerator (LFND_GPU_SHARE, default 0.9, of its memory split between them), all stopped within
-# SECONDS so that one device command (10 minutes at most) holds them:
-#   OUT/experts/humanoidstandup/  expert + immature policies and the default demo set (issue 3;
-#                                 training stops SECONDS - 270 s after it starts, then evaluates;
-#                                 algo.policy_scale=state, the parametrisation of brax's PPO and
-#                                 of the five shipped experts, trained before `learned` was the
-#                                 default);
+# The GPU runs that issues 4 and 5 are accepted on, as processes side by side on one accelerator
+# (LFND_GPU_SHARE, default 0.9, of its memory split between them), all stopped within SECONDS so
+# that one device command (10 minutes at most) holds them:
 #   OUT/table/walker2d_ppo/       the six table methods x PPO, 3 seeds vmapped (issue 5);
-#   OUT/trpo/{walker2d,hopper}_trpo/  TRPO and LfND-TRPO, 3 seeds vmapped (issue 4).
+#   OUT/trpo/{walker2d,hopper}_trpo/  TRPO and LfND-TRPO, 3 seeds vmapped (issue 4);
+#   OUT/experts/humanoidstandup/  with `with_experts` only: a GPU expert + immature policies and
+#                                 demo set to replace the CPU-trained ones shipped (training stops
+#                                 SECONDS - 270 s after it starts, then evaluates;
+#                                 algo.policy_scale=state, as the five GPU experts).
 # The sweeps skip variants whose JSON is already in OUT, so a second command with the same OUT
 # (a copy of the first's files) finishes what the first could not.
-# Usage: experiments/acceptance_runs.sh SECONDS OUT [skip_experts]
+# Usage: experiments/acceptance_runs.sh SECONDS OUT [with_experts]
 # On the device tool, OUT must lie outside $OUT (which brings back 8 files, 2 folders deep at
 # most): `... 540 /tmp/acc; tar czf $OUT/acc.tgz -C /tmp acc` (experiments/README.md).
 set -u
 . "$(dirname "$0")/launch.sh"
 T=$1 out=$2
-share=$(memory_share 3)
+experts=${3:-}
+share=$(memory_share $([ "$experts" = with_experts ] && echo 3 || echo 2))
 mkdir -p "$out/experts" "$out/table" "$out/trpo"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
 sweep_sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64)
-if [ "${3:-}" != skip_experts ]; then
+if [ "$experts" = with_experts ]; then
   LFND_GPU_SHARE=$share timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
     size=gpu size.num_envs=16384 num_timesteps=6e7 algo.policy_scale=state time_budget_s=$((T - 270)) >"$out/experts/make.log" 2>&1 &
 fi

@@ -55,15 +55,7 @@ def test_shipped_inverted_pendulum_set_loads_and_matches_its_card():
     assert expert.meta["eval_return"] > load_policy(ROOT / "lfnd_jax/data/policies/inverted_pendulum/immature.msgpack").meta["eval_return"]
 
 
-@pytest.mark.parametrize(
-    "env_name",
-    [
-        name
-        if name != "humanoidstandup"
-        else pytest.param(name, marks=pytest.mark.xfail(raises=DemoError, strict=True, reason="no humanoidstandup set ships yet: no GPU run of its expert training has finished (both tries are in lfnd_jax/data/DEMOS.md); load_demos says so in one line"))
-        for name in ENV_NAMES
-    ],
-)
+@pytest.mark.parametrize("env_name", ENV_NAMES)
 def test_every_env_ships_a_set_and_its_policies(env_name):
     """`load_demos(name)` on an install: 10 trajectories, 5 from the immature policy, sized as
     the env the source policies (shipped beside it) were trained on; the expert beats the
@@ -79,7 +71,7 @@ def test_every_env_ships_a_set_and_its_policies(env_name):
 
 
 def test_an_env_without_a_shipped_set_is_one_clear_error(monkeypatch, tmp_path):
-    """What an install missing an env's set (humanoidstandup's, today) says, whichever env."""
+    """What an install missing an env's set says, whichever env."""
     import lfnd_jax.demos
 
     monkeypatch.setattr(lfnd_jax.demos, "DATA_DIR", tmp_path)

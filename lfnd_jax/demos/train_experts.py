@@ -6,12 +6,12 @@ it is done, all snapshots are evaluated together, `vmap`-ed in one program (`num
 deterministic episodes each), because an episode of 1000 sequential steps costs the same wall
 time for one policy as for forty. The expert is the snapshot with the best eval return; the
 immature policy is the one whose eval return is closest to a third of the way from the untrained
-policy's (evaluated with them) to the expert's (the paper's "immature agent"; where an untrained
-policy scores about 0, as in all the paper's envs but humanoidstandup, a third of the expert's;
-humanoidstandup pays ~8,000 for lying still, above a third of an expert's). Both are written as policy files to DIR (default
-`lfnd_jax/data/policies/<env>/`), their eval returns in the files' meta; DIR/run gets the
-resolved config, `summary.json` (schedule, timings, every snapshot's returns) and
-`learning_curve.png`.
+policy's (evaluated with them) to the expert's (the paper's "immature agent"). Where an untrained
+policy scores about 0, as in all the paper's envs but humanoidstandup, that is a third of the
+expert's; an untrained humanoidstandup policy scores ~10,000, about a third of an expert's.
+Both are written as policy files to DIR (default `lfnd_jax/data/policies/<env>/`), their eval
+returns in the files' meta; DIR/run gets the resolved config, `summary.json` (schedule, timings,
+the untrained policy's and every snapshot's returns) and `learning_curve.png`.
 
 `time_budget_s` caps the training wall time (compile excluded): no chunk after the first
 starts once it is spent, and the snapshots taken so far are evaluated and written as usual, so
