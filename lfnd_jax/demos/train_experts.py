@@ -98,9 +98,9 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
     keys = jnp.broadcast_to(jax.random.key(cfg.seed + 1), (len(snapshots) + 1,))
     evals = jax.device_get(jax.jit(trainer.evaluate_snapshots)(*stacked, keys))
     eval_time = time.time() - t
-    untrained_eval = {k: float(v[0]) for k, v in evals.items()}
-    for c, chunk in enumerate(chunks):
-        chunk.update({k: float(v[c + 1]) for k, v in evals.items()})
+    untrained_eval, *snapshot_evals = ({k: float(v[i]) for k, v in evals.items()} for i in range(len(chunks) + 1))
+    for chunk, snapshot_eval in zip(chunks, snapshot_evals):
+        chunk.update(snapshot_eval)
     returns = [chunk["eval_return"] for chunk in chunks]
     log(
         f"evaluated {len(chunks)} snapshots and the untrained policy × {sched.num_eval_envs} episodes in {eval_time:.1f} s: "
