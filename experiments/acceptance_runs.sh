@@ -15,8 +15,17 @@
 # most): `... 540 /tmp/acc; tar czf $OUT/acc.tgz -C /tmp acc` (experiments/README.md).
 set -u
 . "$(dirname "$0")/launch.sh"
+usage="usage: $0 SECONDS OUT [with_experts]"
+[ $# -ge 2 ] && [ $# -le 3 ] || { echo "$usage" >&2; exit 2; }
 T=$1 out=$2
 experts=${3:-}
+case "$experts" in
+  "" | with_experts) ;;
+  *) echo "$0: unknown third argument '$experts' (only 'with_experts' is known); $usage" >&2; exit 2 ;;
+esac
+case "$T" in
+  '' | *[!0-9]*) echo "$0: SECONDS must be a whole number of seconds, got '$T'; $usage" >&2; exit 2 ;;
+esac
 share=$(memory_share $([ "$experts" = with_experts ] && echo 3 || echo 2))
 mkdir -p "$out/experts" "$out/table" "$out/trpo"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1

@@ -255,3 +255,20 @@ def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 5
     assert demos.meta["backend"] == "jax" and demos.meta["expert"]["role"] == "expert"
     assert "wrote" in log.splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        ([], "usage:"),
+        (["540", "OUT", "with_expert"], "unknown third argument 'with_expert'"),
+        (["9m", "OUT"], "SECONDS must be a whole number of seconds, got '9m'"),
+    ],
+)
+def test_acceptance_runs_script_refuses_bad_arguments_before_starting(tmp_path, args, message):
+    """A misspelt option must not silently run the default set of GPU runs (device time is scarce):
+    exit status 2, a message naming the argument, and nothing written."""
+    args = [str(tmp_path / "out") if a == "OUT" else a for a in args]
+    out = subprocess.run(["bash", str(ROOT / "experiments" / "acceptance_runs.sh"), *args], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and message in out.stderr, (out.stdout, out.stderr)
+    assert not (tmp_path / "out").exists()
