@@ -23,9 +23,11 @@ case "$experts" in
   "" | with_experts) ;;
   *) echo "$0: unknown third argument '$experts' (only 'with_experts' is known); $usage" >&2; exit 2 ;;
 esac
+least=$([ "$experts" = with_experts ] && echo 300 || echo 60)  # the expert trains for SECONDS - 270
 case "$T" in
   '' | *[!0-9]*) echo "$0: SECONDS must be a whole number of seconds, got '$T'; $usage" >&2; exit 2 ;;
 esac
+[ "$T" -ge "$least" ] || { echo "$0: SECONDS must be at least $least${experts:+ with $experts}, got $T; $usage" >&2; exit 2; }
 share=$(memory_share $([ "$experts" = with_experts ] && echo 3 || echo 2))
 mkdir -p "$out/experts" "$out/table" "$out/trpo"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1

@@ -263,6 +263,8 @@ def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
         ([], "usage:"),
         (["540", "OUT", "with_expert"], "unknown third argument 'with_expert'"),
         (["9m", "OUT"], "SECONDS must be a whole number of seconds, got '9m'"),
+        (["30", "OUT"], "SECONDS must be at least 60, got 30"),
+        (["200", "OUT", "with_experts"], "SECONDS must be at least 300 with with_experts, got 200"),
     ],
 )
 def test_acceptance_runs_script_refuses_bad_arguments_before_starting(tmp_path, args, message):
