@@ -19,16 +19,17 @@ usage="usage: $0 SECONDS OUT [with_experts]"
 [ $# -ge 2 ] && [ $# -le 3 ] || { echo "$usage" >&2; exit 2; }
 T=$1 out=$2
 experts=${3:-}
+# procs: the processes side by side; least: the smallest SECONDS (the expert trains for SECONDS - 270).
 case "$experts" in
-  "" | with_experts) ;;
+  "") procs=2 least=60 ;;
+  with_experts) procs=3 least=300 ;;
   *) echo "$0: unknown third argument '$experts' (only 'with_experts' is known); $usage" >&2; exit 2 ;;
 esac
-least=$([ "$experts" = with_experts ] && echo 300 || echo 60)  # the expert trains for SECONDS - 270
 case "$T" in
   '' | *[!0-9]*) echo "$0: SECONDS must be a whole number of seconds, got '$T'; $usage" >&2; exit 2 ;;
 esac
 [ "$T" -ge "$least" ] || { echo "$0: SECONDS must be at least $least${experts:+ with $experts}, got $T; $usage" >&2; exit 2; }
-share=$(memory_share $([ "$experts" = with_experts ] && echo 3 || echo 2))
+share=$(memory_share $procs)
 mkdir -p "$out/experts" "$out/table" "$out/trpo"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
 sweep_sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64)
