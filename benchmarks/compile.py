@@ -1,13 +1,15 @@
 """Time to the first finished training iteration in a fresh process, cold and warm cache.
 
-    python -m benchmarks.compile [preset=cpu|gpu] [env=walker2d] [out=DIR]
+    python -m benchmarks.compile [preset=cpu|gpu] [env=walker2d] [programs=stored,traced] [out=DIR]
 
-Starts a child process (`child=true`) twice with the same new, empty
+For each of `programs`, starts a child process (`child=true`) twice with the same new, empty
 `JAX_COMPILATION_CACHE_DIR` (min compile time 0): `cold` fills it, `warm` reads it. The child
 does what `lfnd_jax.host_loop.run` does before its first progress line, timing each phase from its
 own start (before `import jax`): import, build env + trainer, `lfnd_jax.host_loop.compile_loop`
 (what `run` calls: `init` run while `iterations` and `evaluate` compile concurrently), then the
-first `iterations` call (one iteration).
+first `iterations` call (one iteration). `stored`: with the CLI's stored programs
+(`lfnd_jax.program_cache`: `cold` exports them, `warm` reads them instead of tracing);
+`traced`: without them, as `host_loop.run` called from Python (every start traces).
 `time_to_first_iteration_s` is that call's end; `process_wall_s` is the parent's clock around
 the whole child, interpreter start-up included. Runs children before this process touches a
 device, so on a GPU the child gets the whole memory.
@@ -27,13 +29,14 @@ import tempfile  # noqa: E402
 
 from benchmarks import common  # noqa: E402
 
-_SIZES = ("env", "backend", "method", "algo", "episode_length", "unroll_length", "num_envs", "batch_size", "num_minibatches",
+_SIZES = ("env", "backend", "method", "algo", "programs", "episode_length", "unroll_length", "num_envs", "batch_size", "num_minibatches",
           "num_eval_envs", "policy_hidden_sizes", "value_hidden_sizes")
 PRESETS = {
     "cpu": dict(
         common.TRAINER_PRESETS["cpu"],
         method="rl",
         algo="ppo",
+        programs=["stored", "traced"],
         child=False,
         timeout_s=600,
     ),
@@ -41,6 +44,7 @@ PRESETS = {
         common.TRAINER_PRESETS["gpu"],
         method="rl",
         algo="ppo",
+        programs=["stored", "traced"],
         child=False,
         timeout_s=300,
     ),
@@ -51,12 +55,14 @@ def child(s: dict) -> dict:
     """The phases of a fresh process up to its first finished iteration, seconds since start."""
     import jax
 
+    from lfnd_jax import program_cache
     from lfnd_jax.host_loop import compile_loop
 
     marks = {"import_s": time.perf_counter() - _T0}
     trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
     marks["build_s"] = time.perf_counter() - _T0
-    state, iterations, _ = compile_loop(trainer, jax.random.key(0), None)
+    programs = program_cache.for_config(trainer.config) if s["programs"] == ["stored"] else None
+    state, iterations, _ = compile_loop(trainer, jax.random.key(0), None, programs=programs)
     jax.block_until_ready(state)
     marks["compiled_s"] = time.perf_counter() - _T0
     state, metrics = iterations(state)
@@ -73,22 +79,27 @@ def _child_args(s: dict) -> list[str]:
 
 
 def run(s: dict) -> dict:
-    """Cold then warm child; each phase's timestamps and the parent's wall clock."""
+    """For each of `programs`: a cold then a warm child; each phase's timestamps and the parent's wall clock."""
+    unknown = sorted(set(s["programs"]) - {"stored", "traced"})
+    if unknown:
+        raise common.UsageError(f"programs: unknown {', '.join(unknown)} (known: stored, traced)")
     runs = {}
-    with tempfile.TemporaryDirectory(prefix="lfnd_compile_bench_") as cache:
-        env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
-                   PYTHONPATH=os.pathsep.join(p for p in (str(common.ROOT), os.environ.get("PYTHONPATH", "")) if p))
-        for mode in ("cold", "warm"):
-            t = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-m", "benchmarks.compile", *_child_args(s)], env=env, cwd=common.ROOT,
-                                  capture_output=True, text=True, timeout=s["timeout_s"])
-            wall = time.perf_counter() - t
-            if proc.returncode:
-                raise RuntimeError(f"compile benchmark child ({mode}) exited {proc.returncode}:\n{proc.stderr[-3000:]}")
-            out = json.loads(proc.stdout.strip().splitlines()[-1])
-            runs[mode] = dict(out, process_wall_s=wall, cache_files=sum(len(f) for _, _, f in os.walk(cache)))
-            print(f"[compile] {mode}: first iteration after {out['marks']['time_to_first_iteration_s']:.1f} s "
-                  f"(process {wall:.1f} s)", file=sys.stderr, flush=True)
+    for programs in s["programs"]:
+        with tempfile.TemporaryDirectory(prefix="lfnd_compile_bench_") as cache:
+            env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                       PYTHONPATH=os.pathsep.join(p for p in (str(common.ROOT), os.environ.get("PYTHONPATH", "")) if p))
+            for mode in ("cold", "warm"):
+                name = f"{programs} {mode}"
+                t = time.perf_counter()
+                proc = subprocess.run([sys.executable, "-m", "benchmarks.compile", *_child_args(dict(s, programs=[programs]))],
+                                      env=env, cwd=common.ROOT, capture_output=True, text=True, timeout=s["timeout_s"])
+                wall = time.perf_counter() - t
+                if proc.returncode:
+                    raise RuntimeError(f"compile benchmark child ({name}) exited {proc.returncode}:\n{proc.stderr[-3000:]}")
+                out = json.loads(proc.stdout.strip().splitlines()[-1])
+                runs[name] = dict(out, process_wall_s=wall, cache_files=sum(len(f) for _, _, f in os.walk(cache)))
+                print(f"[compile] {name}: first iteration after {out['marks']['time_to_first_iteration_s']:.1f} s "
+                      f"(process {wall:.1f} s)", file=sys.stderr, flush=True)
     return dict(benchmark="compile", settings=s, meta=common.metadata(), runs=runs)
 
 
@@ -99,9 +110,10 @@ def markdown(r: dict) -> str:
     return "\n".join([
         f"### Time to first iteration, fresh process ({s['env']}, {s['backend']}, {s['num_envs']} envs, method={s['method']}; preset={s['preset']})",
         common.machine_line(r["meta"]),
-        "Seconds since the child's start (before `import jax`); cold = empty persistent cache, warm = the same cache, new process.",
+        "Seconds since the child's start (before `import jax`); cold = empty persistent cache, warm = the same cache, new process; "
+        "stored = with the CLI's stored programs (`lfnd_jax.program_cache`), traced = without.",
         "",
-        common.table(["cache", "imported", "built", "init run, iterations + evaluate compiled", "first iteration done", "process wall"], rows),
+        common.table(["programs, cache", "imported", "built", "init run, iterations + evaluate compiled", "first iteration done", "process wall"], rows),
     ])
 
 

@@ -27,7 +27,7 @@ from flax import serialization
 from jax.experimental import multihost_utils
 from omegaconf import OmegaConf
 
-from lfnd_jax import checkpoint, guard, parallel
+from lfnd_jax import checkpoint, guard, parallel, program_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import Demonstrations, load_demos
 from lfnd_jax.envs import make_env
@@ -177,6 +177,7 @@ def run(
     on_eval: Optional[Callable[[int, TrainState, dict], None]] = None,
     resume: bool = False,
     env_wrapper: Optional[Callable[[Env], Env]] = None,
+    stored_programs: bool = False,
 ) -> tuple[TrainState, dict]:
     """Train with progress output; write the run directory if `run_dir` is given.
 
@@ -186,7 +187,9 @@ def run(
     `resume=True` continues the run in `run_dir` from its latest checkpoint, giving the metrics
     an uninterrupted run gives. `env_wrapper(env) -> env` wraps the env before training (a hook
     for tests, e.g. fault injection). Raises `NonFiniteError` when the guard trips; the
-    poisoned state is not checkpointed.
+    poisoned state is not checkpointed. `stored_programs=True` (the CLI's default) keeps the
+    traced programs beside JAX's persistent compilation cache and reuses them
+    (`program_cache`): on one device, without `env_wrapper`, with that cache on.
 
     With `cfg.distributed`, every process calls `run` alike (`parallel.initialize_distributed`
     connects them first) with the same `run_dir`, on a filesystem they all share: process 0 logs
@@ -214,7 +217,9 @@ def run(
     sched = trainer.schedule
     num_devices, devices_note = parallel.resolve_num_devices(cfg.num_devices, sched.num_envs)
     key = jax.random.key(cfg.seed)
-    shardings = None
+    shardings = programs = None
+    if stored_programs and env_wrapper is None and num_devices == 1 and not cfg.distributed:
+        programs = program_cache.for_config(cfg)
     if num_devices > 1:
         shardings = parallel.state_shardings(jax.eval_shape(trainer.init, key, trainer.demos), parallel.make_mesh(num_devices))
     log(
@@ -241,14 +246,15 @@ def run(
         if jax.process_count() > 1:
             _check_shared(run_dir, latest)
         if latest is not None:
-            state, progress = checkpoint.restore(mngr, latest, jax.eval_shape(trainer.init, key, trainer.demos))
+            shapes = programs.out_shapes("init", trainer.init, key, trainer.demos) if programs else jax.eval_shape(trainer.init, key, trainer.demos)
+            state, progress = checkpoint.restore(mngr, latest, shapes)
             log(f"resumed from {checkpoint.directory(run_dir) / str(latest)} ({progress['evals_done']}/{sched.num_evals} evals done)")
         elif resume:
             log(f"no checkpoint in {checkpoint.directory(run_dir)} yet: starting {run_dir} from the beginning")
         first_step = (progress["evals_done"] * sched.iters_per_eval + 1) * sched.env_steps_per_iter
         writer = _tensorboard(run_dir, first_step if resume else None) if primary else None
     try:
-        state, summary = _loop(cfg, trainer, env, files_dir, log, on_eval, state, progress, mngr, writer, key, t0, shardings)
+        state, summary = _loop(cfg, trainer, env, files_dir, log, on_eval, state, progress, mngr, writer, key, t0, shardings, programs)
     finally:
         if mngr is not None:
             mngr.wait_until_finished()
@@ -286,27 +292,45 @@ def _check_shared(run_dir: Path, latest: Optional[int]) -> None:
         )
 
 
-def compile_loop(trainer: Trainer, key: jax.Array, state: Optional[TrainState], shardings: Optional[Any] = None) -> tuple[TrainState, Any, Any]:
+def compile_loop(
+    trainer: Trainer,
+    key: jax.Array,
+    state: Optional[TrainState],
+    shardings: Optional[Any] = None,
+    programs: Optional[program_cache.ProgramCache] = None,
+) -> tuple[TrainState, Any, Any]:
     """(state, iterations, evaluate): the loop's two programs AOT-compiled for the state's shapes,
     and `init(key, demos)` run when no (restored) `state` is given. `iterations(state)` passes
     the trainer's demo instances (`Trainer.demos`) as the program's argument. The three compile
     concurrently, from abstract shapes: XLA compiles in parallel threads, so this takes about the
-    longest of them."""
+    longest of them. With `programs` (one device only), the three come from stored exports
+    instead of being traced (`program_cache`)."""
     demos = parallel.replicate(trainer.demos, shardings)
-    if state is None:
-        abstract = jax.eval_shape(trainer.init, key, demos)
+    if programs is None:
+        abstract = jax.eval_shape(trainer.init, key, demos) if state is None else _shapes(state)
+        compile_iterations = lambda: parallel.jit_step(trainer.iterations, shardings, 2).lower(abstract, demos).compile()
+        compile_evaluate = lambda: parallel.jit_step(trainer.evaluate, shardings).lower(abstract).compile()
+        start = lambda: parallel.place(trainer.init, key, demos, state, shardings)
     else:
-        abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state)
+        if shardings is not None:
+            raise ValueError("stored programs are for one device; pass programs=None with shardings")
+        abstract = programs.out_shapes("init", trainer.init, key, demos) if state is None else _shapes(state)
+        compile_iterations = lambda: programs.compile("iterations", trainer.iterations, abstract, demos, donate_first=True)
+        compile_evaluate = lambda: programs.compile("evaluate", trainer.evaluate, abstract, donate_first=True)
+        start = lambda: programs.compile("init", trainer.init, key, demos)(key, demos) if state is None else jax.device_put(state)
     with ThreadPoolExecutor(2) as pool:
-        iterations_job = pool.submit(lambda: parallel.jit_step(trainer.iterations, shardings, 2).lower(abstract, demos).compile())
-        evaluate_job = pool.submit(lambda: parallel.jit_step(trainer.evaluate, shardings).lower(abstract).compile())
-        state = parallel.place(trainer.init, key, demos, state, shardings)
+        iterations_job, evaluate_job = pool.submit(compile_iterations), pool.submit(compile_evaluate)
+        state = start()
         compiled_iterations, evaluate = iterations_job.result(), evaluate_job.result()
 
     def iterations(state: TrainState) -> tuple[TrainState, dict]:
         return compiled_iterations(state, demos)
 
     return state, iterations, evaluate
+
+
+def _shapes(tree: Any) -> Any:
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), tree)
 
 
 def _loop(
@@ -323,12 +347,14 @@ def _loop(
     key: jax.Array,
     t0: float,
     shardings: Optional[Any] = None,
+    programs: Optional[program_cache.ProgramCache] = None,
 ) -> tuple[TrainState, dict]:
     """The chunks of `run` from `progress['evals_done']` on; returns the final state and summary.
 
-    `shardings` (from `parallel.state_shardings`) lays the state out over several devices."""
+    `shardings` (from `parallel.state_shardings`) lays the state out over several devices;
+    `programs` supplies stored programs (`compile_loop`)."""
     sched = trainer.schedule
-    state, iterations, evaluate = compile_loop(trainer, key, state, shardings)
+    state, iterations, evaluate = compile_loop(trainer, key, state, shardings, programs)
     log(f"compiled in {time.time() - t0:.1f} s")
 
     rows, evals = progress["rows"], progress["evals"]

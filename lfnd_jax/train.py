@@ -62,7 +62,7 @@ def main(argv: Optional[list] = None) -> int:
 
     compile_cache.use_default()
     if resume:
-        return _exit_code(lambda: host_loop.run(cfg, run_dir, resume=True))
+        return _exit_code(lambda: host_loop.run(cfg, run_dir, resume=True, stored_programs=True))
 
     config_lib.register_configs()
     exit_code = {"value": 0}
@@ -70,7 +70,7 @@ def main(argv: Optional[list] = None) -> int:
     @hydra.main(config_path=str(config_lib.CONF_DIR), config_name="config", version_base="1.3")
     def _main(cfg) -> None:
         run_dir = Path(cfg.run_dir) if cfg.run_dir else Path(HydraConfig.get().runtime.output_dir)
-        exit_code["value"] = _exit_code(lambda: host_loop.run(cfg, run_dir))
+        exit_code["value"] = _exit_code(lambda: host_loop.run(cfg, run_dir, stored_programs=True))
 
     sys.argv = [sys.argv[0]] + args
     _main()
