@@ -118,15 +118,30 @@ class ProgramCache:
         self._store(path, exported, out_tree["tree"])
         return exported, _as_loaded(out_tree["tree"])
 
+    def _exported_or_none(self, name: str, fn: Callable, *args: Any) -> Optional[tuple[export.Exported, Any]]:
+        """`exported(...)`, or None with a warning when `fn` cannot be exported (e.g. a custom
+        call that `jax.export` does not know to be stable): the caller then traces it as `jit` does."""
+        try:
+            return self.exported(name, fn, *args)
+        except Exception as err:
+            warnings.warn(f"program {name!r} could not be exported ({type(err).__name__}: {err}); tracing it instead", stacklevel=3)
+            return None
+
     def out_shapes(self, name: str, fn: Callable, *args: Any) -> Any:
         """`jax.eval_shape(fn, *args)`, from the stored program when there is one."""
-        exported, out_tree = self.exported(name, fn, *args)
+        found = self._exported_or_none(name, fn, *args)
+        if found is None:
+            return jax.eval_shape(fn, *args)
+        exported, out_tree = found
         return jax.tree.unflatten(out_tree, [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in exported.out_avals])
 
     def compile(self, name: str, fn: Callable, *args: Any, donate_first: bool = False) -> Callable:
         """`jax.jit(fn, donate_argnums=0 if donate_first else ()).lower(*args).compile()`, from
         the stored program: a callable with `fn`'s arguments and result."""
-        exported, out_tree = self.exported(name, fn, *args)
+        found = self._exported_or_none(name, fn, *args)
+        if found is None:
+            return jax.jit(fn, donate_argnums=0 if donate_first else ()).lower(*args).compile()
+        exported, out_tree = found
         in_tree = jax.tree.structure(args)
         donate = tuple(range(len(jax.tree.leaves(args[0])))) if donate_first else ()
         compiled = jax.jit(exported.call, donate_argnums=donate).lower(*exported.in_avals).compile()

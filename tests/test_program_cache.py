@@ -12,7 +12,7 @@ import pytest
 from overrides import PENDULUM, SHIPPED_DEMOS
 
 from lfnd_jax import compose_config, host_loop, load_demos, program_cache, save_demos
-from lfnd_jax.config import to_train_config
+from lfnd_jax.config import load_run_config, to_train_config
 
 
 @flax.struct.dataclass
@@ -103,10 +103,15 @@ def test_the_identity_leaves_out_only_the_seed_demos_and_run_dir(cache_dir):
     assert program_cache.for_config(cfg) is None
 
 
+class Interrupt(Exception):
+    pass
+
+
 def test_a_warm_start_traces_nothing_and_trains_as_an_uncached_run(tmp_path, monkeypatch):
-    """Three runs of one config: uncached, exporting, from the stored programs; then a set of the
-    same shapes but other actions, from the stored programs and uncached: equal metrics, which
-    differ from the first set's (the set is an argument, not a constant of the stored program)."""
+    """Three runs of one config: uncached, exporting, from the stored programs; one stopped after
+    its first chunk and resumed, from the stored programs; then a set of the same shapes but other
+    actions, from the stored programs and uncached: equal metrics, which differ from the first
+    set's (the set is an argument, not a constant of the stored program)."""
     programs = tmp_path / "programs"
     monkeypatch.setattr(program_cache, "SUBDIR", str(programs))  # absolute: under the test's tmp_path
     other = load_demos("inverted_pendulum")
@@ -119,6 +124,9 @@ def test_a_warm_start_traces_nothing_and_trains_as_an_uncached_run(tmp_path, mon
         host_loop.run(compose_config(overrides + [f"demos={demos}"]), tmp_path / name, stored_programs=stored, **quiet)
         return (tmp_path / name / "metrics.csv").read_bytes()
 
+    def stop(e, state, evaluation):
+        raise Interrupt
+
     shipped = SHIPPED_DEMOS.split("=", 1)[1]
     plain = metrics("plain", shipped, False)
     assert not programs.exists()
@@ -128,6 +136,22 @@ def test_a_warm_start_traces_nothing_and_trains_as_an_uncached_run(tmp_path, mon
         warnings.simplefilter("error")
         forbid_exports(m)
         assert metrics("stored", shipped, True) == plain
+        with pytest.raises(Interrupt):
+            host_loop.run(compose_config(overrides + [SHIPPED_DEMOS]), tmp_path / "cut", stored_programs=True, on_eval=stop, **quiet)
+        host_loop.run(load_run_config(tmp_path / "cut"), tmp_path / "cut", resume=True, stored_programs=True, **quiet)
+        assert (tmp_path / "cut" / "metrics.csv").read_bytes() == plain
         negated = metrics("stored_negated", str(other_path), True)
     assert negated != plain
     assert metrics("plain_negated", str(other_path), False) == negated
+
+
+def test_a_function_that_cannot_be_exported_is_traced_with_a_warning(tmp_path):
+    def with_callback(p: Pair, bias: jax.Array) -> tuple[Pair, dict]:
+        x = jax.pure_callback(lambda v: np.asarray(v) + 1, jax.ShapeDtypeStruct(p.x.shape, p.x.dtype), p.x)
+        return step(p.replace(x=x), bias)
+
+    cache = program_cache.ProgramCache(tmp_path, "id")
+    with pytest.warns(UserWarning, match="program 'cb' could not be exported"):
+        got = cache.compile("cb", with_callback, *args())(*args())
+    jax.tree.map(np.testing.assert_array_equal, got, jax.jit(with_callback)(*args()))
+    assert not list(tmp_path.glob("cb-*"))
