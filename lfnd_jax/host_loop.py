@@ -355,7 +355,7 @@ def _loop(
     `programs` supplies stored programs (`compile_loop`)."""
     sched = trainer.schedule
     state, iterations, evaluate = compile_loop(trainer, key, state, shardings, programs)
-    log(f"compiled in {time.time() - t0:.1f} s")
+    log(f"compiled in {time.time() - t0:.1f} s" + (f" ({programs.describe()})" if programs is not None else ""))
 
     rows, evals = progress["rows"], progress["evals"]
     if run_dir is not None and rows:

@@ -62,6 +62,14 @@ class ProgramCache:
 
     directory: Path
     identity: str
+    read: set = dataclasses.field(default_factory=set, compare=False)  # names of the programs found stored
+    traced: set = dataclasses.field(default_factory=set, compare=False)  # names of those exported (traced) here
+
+    def describe(self) -> str:
+        """Where this start's programs came from, for the run's log."""
+        read, traced = ", ".join(sorted(self.read - self.traced)), ", ".join(sorted(self.traced))
+        parts = ([f"read {read}"] if read else []) + ([f"traced and stored {traced}"] if traced else [])
+        return f"stored programs in {self.directory}: {'; '.join(parts) or 'none'}"
 
     def _path(self, name: str, in_tree: Any, avals: list) -> Optional[Path]:
         """The file for this program; None when its argument tree cannot be pickled (then it is
@@ -106,6 +114,7 @@ class ProgramCache:
         path = self._path(name, in_tree, avals)
         found = self._load(path)
         if found is not None:
+            self.read.add(name)
             return found
         out_tree = {}
 
@@ -115,6 +124,7 @@ class ProgramCache:
             return out_leaves
 
         exported = export.export(jax.jit(flat))(*avals)
+        self.traced.add(name)
         self._store(path, exported, out_tree["tree"])
         return exported, _as_loaded(out_tree["tree"])
 

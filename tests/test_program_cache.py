@@ -120,8 +120,11 @@ def test_a_warm_start_traces_nothing_and_trains_as_an_uncached_run(tmp_path, mon
     overrides = PENDULUM + ["num_timesteps=2e3"]
     quiet = dict(log=lambda line: None)
 
+    lines = []
+
     def metrics(name: str, demos: str, stored: bool) -> bytes:
-        host_loop.run(compose_config(overrides + [f"demos={demos}"]), tmp_path / name, stored_programs=stored, **quiet)
+        lines.clear()
+        host_loop.run(compose_config(overrides + [f"demos={demos}"]), tmp_path / name, log=lines.append, stored_programs=stored)
         return (tmp_path / name / "metrics.csv").read_bytes()
 
     def stop(e, state, evaluation):
@@ -131,11 +134,13 @@ def test_a_warm_start_traces_nothing_and_trains_as_an_uncached_run(tmp_path, mon
     plain = metrics("plain", shipped, False)
     assert not programs.exists()
     assert metrics("exporting", shipped, True) == plain
+    assert any(line.endswith(f"(stored programs in {programs}: traced and stored evaluate, init, iterations)") for line in lines), lines
     assert sorted(p.name.split("-")[0] for p in programs.iterdir()) == ["evaluate", "init", "iterations"]
     with monkeypatch.context() as m, warnings.catch_warnings():
         warnings.simplefilter("error")
         forbid_exports(m)
         assert metrics("stored", shipped, True) == plain
+        assert any(line.endswith(f"(stored programs in {programs}: read evaluate, init, iterations)") for line in lines), lines
         with pytest.raises(Interrupt):
             host_loop.run(compose_config(overrides + [SHIPPED_DEMOS]), tmp_path / "cut", stored_programs=True, on_eval=stop, **quiet)
         host_loop.run(load_run_config(tmp_path / "cut"), tmp_path / "cut", resume=True, stored_programs=True, **quiet)
