@@ -21,8 +21,8 @@ T=$1 out=$2
 experts=${3:-}
 # procs: the processes side by side; least: the smallest SECONDS (the expert trains for SECONDS - 270).
 case "$experts" in
-  "") procs=2 least=60 ;;
-  with_experts) procs=3 least=300 ;;
+  "") procs=3 least=60 ;;
+  with_experts) procs=4 least=300 ;;
   *) echo "$0: unknown third argument '$experts' (only 'with_experts' is known); $usage" >&2; exit 2 ;;
 esac
 case "$T" in
@@ -39,13 +39,9 @@ if [ "$experts" = with_experts ]; then
 fi
 timeout $((T - 15)) python3 -m experiments.sweep study=table env=walker2d algo=ppo seeds=3 out="$out/table" -- \
   "${sweep_sizes[@]}" size.num_envs=1024 size.batch_size=128 >>"$out/table/sweep.log" 2>&1 &
-(
-  for env in walker2d hopper; do
-    left=$((T - 15 - SECONDS))
-    [ $left -gt 60 ] || exit 1
-    timeout $left python3 -m experiments.sweep study=table variants=rl,lfnd env=$env algo=trpo seeds=3 out="$out/trpo" -- \
-      "${sweep_sizes[@]}" size.num_envs=512 size.batch_size=64 >>"$out/trpo/sweep_$env.log" 2>&1 || exit 1
-  done
-) &
+for env in walker2d hopper; do
+  timeout $((T - 15)) python3 -m experiments.sweep study=table variants=rl,lfnd env=$env algo=trpo seeds=3 out="$out/trpo" -- \
+    "${sweep_sizes[@]}" size.num_envs=512 size.batch_size=64 >>"$out/trpo/sweep_$env.log" 2>&1 &
+done
 wait_all
 exit $FAILED
