@@ -154,7 +154,7 @@ class ProgramCache:
         exported, out_tree = found
         in_tree = jax.tree.structure(args)
         donate = tuple(range(len(jax.tree.leaves(args[0])))) if donate_first else ()
-        compiled = jax.jit(exported.call, donate_argnums=donate).lower(*exported.in_avals).compile()
+        compiled = jax.jit(_named(exported.call, name), donate_argnums=donate).lower(*exported.in_avals).compile()
 
         def call(*call_args: Any) -> Any:
             leaves, tree = jax.tree.flatten(call_args)
@@ -163,6 +163,17 @@ class ProgramCache:
             return jax.tree.unflatten(out_tree, compiled(*leaves))
 
         return call
+
+
+def _named(fn: Callable, name: str) -> Callable:
+    """`fn` under `name`, which `jit` gives its program (`jit_<name>` in XLA's dumps and in the
+    persistent compilation cache's file names), rather than `Exported.call`'s `call`."""
+
+    def program(*args: Any) -> Any:
+        return fn(*args)
+
+    program.__name__ = program.__qualname__ = name
+    return program
 
 
 def _as_loaded(tree: Any) -> Any:

@@ -9,7 +9,7 @@ import jax
 import pytest
 from overrides import PENDULUM
 
-from lfnd_jax import compile_cache
+from lfnd_jax import compile_cache, program_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,4 +49,5 @@ def test_train_cli_fills_the_default_cache(tmp_path):
     out = subprocess.run([sys.executable, "-m", "lfnd_jax.train", *args], capture_output=True, text=True, env=env, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     cached = sorted(p.name.split("-")[0] for p in (tmp_path / "xdg" / "lfnd_jax" / "jax").iterdir())
-    assert "jit_iterations" in cached and "jit_evaluate" in cached, cached
+    # the loop's programs, compiled from the stored programs (`program_cache`) kept beside them
+    assert {"jit_iterations", "jit_evaluate", "jit_init", program_cache.SUBDIR} <= set(cached), cached
