@@ -48,6 +48,7 @@ class SweepConfig:
     policies: Optional[str] = None  # None: the env's shipped policies (POLICY_DIR/<env>)
     compile_workers: int = 6
     merge_weightings: int = 1
+    time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
 
 
 class Variant(NamedTuple):
@@ -73,6 +74,8 @@ def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
             raise config_lib.ConfigError(f"option {key}: '{value}' is not {'an integer' if kind == 'int' else 'a number'}") from None
     if getattr(cfg, "seeds", 1) < 1:
         raise config_lib.ConfigError(f"seeds must be >= 1, got {cfg.seeds}")
+    if getattr(cfg, "time_budget_s", None) is not None and cfg.time_budget_s <= 0:
+        raise config_lib.ConfigError(f"time_budget_s must be > 0 seconds (or none), got {cfg.time_budget_s:g}")
     return cfg, trainer
 
 

@@ -14,7 +14,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable, NamedTuple, Optional, Sequence
+from typing import Any, Callable, NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -25,6 +25,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
 from lfnd_jax.demos import POLICY_DIR, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
+from lfnd_jax.host_loop import train_return_text
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import make_trainer
 from lfnd_jax.weighting import WeightSpec, method_form, weight_spec
@@ -51,10 +52,26 @@ def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, 
 
 
 class Program(NamedTuple):
-    """One variant's whole training as a jitted function and its arguments (keys, stacked sets)."""
+    """One variant's training over [set, seed], as three jitted functions: `init` (on `args`:
+    keys, stacked sets, weightings), `chunk` (`Trainer.train_chunk` on the states and `demos`,
+    the states donated) and `evaluate` (`Trainer.evaluate_snapshots` on `num_evals` snapshots per
+    run). `run_program` loops `chunk` on the host, which is `Trainer.train` (up to float
+    rounding) with a progress line per evaluation and a time budget between chunks."""
 
-    fn: Callable
+    init: Callable
+    chunk: Callable
+    evaluate: Callable
     args: tuple
+    demos: Optional[demos_lib.DemoInstances]  # the sets stacked (None for method=rl)
+    num_evals: int
+
+
+class Compiled(NamedTuple):
+    """A `Program`'s three functions, compiled."""
+
+    init: Callable
+    chunk: Callable
+    evaluate: Callable
 
 
 def batched(fn: Callable, in_axes: tuple) -> Callable:
@@ -80,19 +97,25 @@ def program(
     train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int, weights: Optional[Sequence[WeightSpec]] = None
 ) -> Program:
     """Seeds 0..n-1 of one config on every demo set, as one program: the sets' instances stacked
-    (same N and T) and passed as an argument, `jit(vmap(vmap(train, seeds), sets))` (`batched`:
-    on the CPU a `lax.map` instead of each `vmap`), outputs with leading axes [set, seed];
-    `sets=None` (method=rl) trains the seeds once, as one set without demos. `weights` (lfnd,
-    lfnd_now), one per set, is each set's weighting in place of the config's, so runs that
+    (same N and T) and passed as an argument, each function `vmap`-ed over seeds, then sets
+    (`batched`: on the CPU a `lax.map` instead of each `vmap`), outputs with leading axes [set,
+    seed]; `sets=None` (method=rl) trains the seeds once, as one set without demos. `weights`
+    (lfnd, lfnd_now), one per set, is each set's weighting in place of the config's, so runs that
     differ only in their weighting share the program."""
     trainer = make_trainer(train_cfg, env)
     keys = jnp.stack([jax.random.key(s) for s in range(seeds)])
-    over_seeds = batched(trainer.train, (0, None, None))
+    init_seeds = batched(trainer.init, (0, None, None))
+    chunk_seeds = batched(trainer.train_chunk, (0, None))
+    evaluate = jax.jit(batched(batched(trainer.evaluate_snapshots, (0, 0, 0)), (0, 0, 0)))
     if sets is None:
-        return Program(jax.jit(lambda k: jax.tree.map(lambda x: x[None], over_seeds(k, None, None))), (keys,))
+        init = jax.jit(lambda k, d, w: jax.tree.map(lambda x: x[None], init_seeds(k, None, None)))
+        chunk = jax.jit(batched(chunk_seeds, (0, None)), donate_argnums=0)
+        return Program(init, chunk, evaluate, (keys, None, None), None, trainer.schedule.num_evals)
     stacked = demos_lib.stack([trainer.instances(d) for d in sets])
     specs = None if weights is None else jax.tree.map(lambda *x: jnp.stack(x), *weights)
-    return Program(jax.jit(batched(over_seeds, (None, 0, None if specs is None else 0))), (keys, stacked, specs))
+    init = jax.jit(batched(init_seeds, (None, 0, None if specs is None else 0)))
+    chunk = jax.jit(batched(chunk_seeds, (0, 0)), donate_argnums=0)
+    return Program(init, chunk, evaluate, (keys, stacked, specs), stacked, trainer.schedule.num_evals)
 
 
 def weight_spec_of(train_cfg) -> Optional[WeightSpec]:
@@ -112,19 +135,72 @@ def program_key(train_cfg) -> str:
     return repr(replace(train_cfg, method=method))
 
 
-def compile_all(programs: Sequence[Program], workers: int) -> list[Callable]:
-    """AOT-compile the programs `workers` at a time: tracing holds the GIL but XLA compiles in
-    parallel, so a study's variants cost about their tracing plus the longest compile, not the
-    sum of their compiles (~1 min each for an MJX env on the GPU). Each result is called as
-    `compiled(*program.args)`."""
+def compile_all(programs: Sequence[Program], workers: int, compiler_options: Optional[dict] = None) -> list[Compiled]:
+    """AOT-compile the programs' functions, `workers` programs at a time: tracing holds the GIL
+    but XLA compiles in parallel, so a study's variants cost about their tracing plus the longest
+    compile, not the sum of their compiles (~1 min each for an MJX env on the GPU)."""
+
+    def one(p: Program) -> Compiled:
+        states = jax.eval_shape(p.init, *p.args)
+        _, (_, snapshot) = jax.eval_shape(p.chunk, states, p.demos)
+        snapshots = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[:2] + (p.num_evals,) + x.shape[2:], x.dtype), snapshot)
+        build = lambda fn, *args: fn.lower(*args).compile(compiler_options)
+        return Compiled(build(p.init, *p.args), build(p.chunk, states, p.demos), build(p.evaluate, *snapshots))
+
     with ThreadPoolExecutor(max(1, workers)) as pool:
-        return list(pool.map(lambda p: p.fn.lower(*p.args).compile(), programs))
+        return list(pool.map(one, programs))
+
+
+class Run(NamedTuple):
+    """What `run_program` returns: final states and metrics as `Trainer.train`'s (leading axes
+    [set, seed], curves cut to the evaluations done), and its timings."""
+
+    states: Any
+    metrics: dict
+    evals_done: int
+    train_seconds: float  # the chunks (compile excluded)
+    eval_seconds: float
+
+
+def run_program(
+    compiled: Compiled, prog: Program, time_budget_s: Optional[float] = None, progress: Optional[Callable[[int, float, dict], None]] = None
+) -> Run:
+    """`init`, then `chunk` once per evaluation, each followed by `progress(evaluations done,
+    training seconds so far, the chunk's iteration metrics)`; no chunk starts once the chunks
+    have taken `time_budget_s` (the first always runs). Then every snapshot is evaluated in one
+    call (padded with the last to the compiled `num_evals`): on a GPU an evaluation is up to an
+    episode of sequential env steps, so evaluating each chunk's policy on its own would cost an
+    episode per evaluation (`Trainer.train`)."""
+    states = compiled.init(*prog.args)
+    per_iter, snapshots, train_seconds = [], [], 0.0
+    for e in range(prog.num_evals):
+        if e > 0 and time_budget_s is not None and train_seconds >= time_budget_s:
+            break
+        t = time.time()
+        states, (metrics, snapshot) = compiled.chunk(states, prog.demos)
+        metrics, snapshot = jax.device_get((metrics, snapshot))  # the next chunk donates the states' buffers
+        train_seconds += time.time() - t
+        per_iter.append(metrics)
+        snapshots.append(snapshot)
+        if progress is not None:
+            progress(e + 1, train_seconds, metrics)
+    done = len(snapshots)
+    t = time.time()
+    padded = snapshots + [snapshots[-1]] * (prog.num_evals - done)
+    evaluations = jax.device_get(compiled.evaluate(*jax.tree.map(lambda *x: np.stack(x, axis=2), *padded)))
+    eval_seconds = time.time() - t
+    metrics = {
+        "iteration": jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter),
+        "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations),
+    }
+    return Run(jax.device_get(states), metrics, done, train_seconds, eval_seconds)
 
 
 def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
-    """`program` run: (final states, metrics) on the host, leading axes [set, seed]."""
-    fn, args = program(train_cfg, env, sets, seeds)
-    return jax.device_get(fn(*args))
+    """`program` run to the end: (final states, metrics) on the host, leading axes [set, seed]."""
+    prog = program(train_cfg, env, sets, seeds)
+    run = run_program(compile_all([prog], 1)[0], prog)
+    return run.states, run.metrics
 
 
 def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
@@ -141,25 +217,52 @@ def mean_per_eval(x: np.ndarray) -> np.ndarray:
     return np.where(count > 0, np.where(present, x, 0.0).sum(axis=2) / np.maximum(count, 1), np.nan)
 
 
-def run_variant(compiled: Callable, prog: Program, sched, num_sets: int, seeds: int) -> list[dict]:
-    """Run one variant's compiled `program` (all seeds on every set); per set, curves as lists
-    [seed][evaluation]. `seconds` is the whole program's run, compile excluded."""
+def progress_printer(label: str, sched, runs: int, log=print) -> Callable[[int, float, dict], None]:
+    """`run_program`'s progress as one line per evaluation: env steps per run, SPS over all the
+    program's `runs` (sets x seeds), the training episodes' mean return."""
+    steps_per_chunk = sched.iters_per_eval * sched.env_steps_per_iter
+
+    def progress(done: int, seconds: float, metrics: dict) -> None:
+        log(
+            f"{label}: [{done}/{sched.num_evals}] {done * steps_per_chunk:,} steps per run | "
+            f"{runs * done * steps_per_chunk / seconds:,.0f} SPS over {runs} runs | {train_return_text(metrics)}"
+        )
+
+    return progress
+
+
+def run_variant(
+    compiled: Compiled, prog: Program, sched, num_sets: int, seeds: int, time_budget_s: Optional[float] = None,
+    progress: Optional[Callable[[int, float, dict], None]] = None,
+) -> list[dict]:
+    """Run one variant's compiled `program` (all seeds on every set; `run_program`); per set,
+    curves as lists [seed][evaluation]. `seconds` is the whole run, compile excluded; `sps` the
+    training env steps per second over all the program's runs; `stopped_early` says that the
+    time budget ended it after `evals_done` of `num_evals` evaluations."""
     t = time.time()
-    _, metrics = jax.device_get(compiled(*prog.args))
+    run = run_program(compiled, prog, time_budget_s, progress)
     seconds = time.time() - t
-    per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, sched.num_evals, sched.iters_per_eval))
+    done, steps_per_chunk = run.evals_done, sched.iters_per_eval * sched.env_steps_per_iter
+    per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, done, sched.iters_per_eval))
     results = []
     for i in range(num_sets):
-        iteration, evaluation = (jax.tree.map(lambda x: x[i], metrics[k]) for k in ("iteration", "eval"))
+        iteration, evaluation = (jax.tree.map(lambda x: x[i], run.metrics[k]) for k in ("iteration", "eval"))
         results.append(dict(
-            env_steps=[(e + 1) * sched.iters_per_eval * sched.env_steps_per_iter for e in range(sched.num_evals)],
+            env_steps=[(e + 1) * steps_per_chunk for e in range(done)],
             eval_return=np.asarray(evaluation["eval_return"]).tolist(),
             eval_return_std=np.asarray(evaluation["eval_return_std"]).tolist(),
             **{k: per_eval(iteration[k]).tolist() for k in ITERATION_STATS if k in iteration},
             seconds=seconds,
+            train_seconds=run.train_seconds,
+            eval_seconds=run.eval_seconds,
+            sps=num_sets * seeds * done * steps_per_chunk / run.train_seconds,
             sets_in_program=num_sets,
             env_steps_per_iter=sched.env_steps_per_iter,
             num_iterations=sched.num_iterations,
+            evals_done=done,
+            num_evals=sched.num_evals,
+            stopped_early=done < sched.num_evals,
+            time_budget_s=time_budget_s,
         ))
     return results
 
@@ -190,9 +293,13 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], vari
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
     for name, (_, train_cfg, sched) in variants.items():
         for g in groups:
-            if (g.dir / f"{name}.json").exists():
+            path = g.dir / f"{name}.json"
+            before = json.loads(path.read_text()) if path.exists() else None
+            if before is not None and not before.get("stopped_early", False):
                 log(f"{g.name}/{name}: done before, skipped")
             else:
+                if before is not None:
+                    log(f"{g.name}/{name}: stopped early before ({before['evals_done']} of {before['num_evals']} evaluations), trained again")
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
     plans = []
@@ -210,8 +317,11 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], vari
     if plans:
         log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
-        results = run_variant(fn, prog, sched, len(runs) if uses_demos else 1, cfg.seeds)
         in_program = list(dict.fromkeys(name for name, _ in runs))
+        num_sets = len(runs) if uses_demos else 1
+        label = f"{runs[0][1].name}/{'+'.join(in_program)}"
+        progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
+        results = run_variant(fn, prog, sched, num_sets, cfg.seeds, cfg.time_budget_s, progress)
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(
@@ -227,10 +337,14 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], vari
             tmp.write_text(json.dumps(result))
             tmp.replace(path)
             final = np.asarray(result["eval_return"])[:, -1]
+            stopped = (
+                f"; stopped by time_budget_s={cfg.time_budget_s:g} after {result['evals_done']} of {result['num_evals']} evaluations"
+                if result["stopped_early"] else ""
+            )
             log(
                 f"{g.name}/{name}: {cfg.seeds} seeds in {result['seconds']:.1f} s (compile excluded; "
-                f"{result['sets_in_program']} set(s) of {', '.join(in_program)} in the program), "
-                f"final eval {final.mean():.1f} ± {final.std():.1f}"
+                f"{result['sets_in_program']} set(s) of {', '.join(in_program)} in the program{stopped}), "
+                f"{result['sps']:,.0f} SPS, final eval {final.mean():.1f} ± {final.std():.1f}"
             )
     return [g.dir for g in groups]
 

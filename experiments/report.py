@@ -5,7 +5,7 @@ eval-return curve ± std over seeds per variant, with the demos' average return 
 paper's "Performance comparison" figures) and `DIR/report.md` with two tables in the paper's
 layout, groups as rows and variants as columns: Table 1, the mean eval return over the learning
 curve, and Table 2, the max eval return, each mean ± std over seeds; the best mean per row is
-bold.
+bold, and a † marks a run that the sweep's `time_budget_s` stopped before its last evaluation.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def table(groups: dict[str, dict[str, dict]], stat: str) -> str:
                 cells.append("–")
                 continue
             cell = f"{values[v].mean():.1f} ± {values[v].std():.1f}"
-            cells.append(f"**{cell}**" if v == best else cell)
+            cells.append((f"**{cell}**" if v == best else cell) + (" †" if group[v].get("stopped_early") else ""))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -101,11 +101,16 @@ def report(out: Path) -> str:
     seeds = len(first["seeds"])
     devices = sorted({r["device"] for g in groups.values() for r in g.values()})
     revisions = sorted({r["git"] for g in groups.values() for r in g.values()})
-    steps = {name: f"{next(iter(g.values()))['env_steps'][-1]:,}" for name, g in groups.items()}
+    steps = {name: f"{max(r['env_steps'][-1] for r in g.values()):,}" for name, g in groups.items()}
+    stopped = [
+        f"{name}/{v} {r['env_steps'][-1]:,} ({r['evals_done']} of {r['num_evals']} evaluations)"
+        for name, g in groups.items() for v, r in g.items() if r.get("stopped_early")
+    ]
     text = (
         f"# Results ({seeds} seeds; device {', '.join(devices)}; git {', '.join(revisions)})\n\n"
         "Env steps per run: " + ", ".join(f"{k} {v}" for k, v in steps.items()) + ".\n\n"
-        "## Table 1: mean eval return over the learning curve (mean ± std over seeds)\n\n"
+        + ("† stopped by the sweep's time budget, so over a shorter curve: " + ", ".join(stopped) + ".\n\n" if stopped else "")
+        + "## Table 1: mean eval return over the learning curve (mean ± std over seeds)\n\n"
         + table(groups, "mean")
         + "\n\n## Table 2: max eval return (mean ± std over seeds)\n\n"
         + table(groups, "max")

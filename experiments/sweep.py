@@ -1,15 +1,17 @@
 """`python -m experiments.sweep study=table env=walker2d algo=ppo seeds=5 out=DIR [-- TRAINER_OVERRIDES]`.
 
 Runs the variants of one study on one (env, algo): each variant is all its seeds `vmap`-ed in
-one jitted program (on the CPU a `lax.map`, one seed after another: `programs.batched`; seed s
-is `python -m lfnd_jax.train seed=s` up to float rounding, which training amplifies), and
-writes `DIR/<env>_<algo>[_nr<ratio>]/<variant>.json` (eval-return curves per seed,
-per-evaluation means of the demo-weight metrics, timings, device, git revision, the overrides).
-A variant whose file exists is skipped, so a study can be run in pieces that fit a time limit and
-resumed. `experiments.programs.sweep_groups` is the same on several demo sets
-(`experiments.noise_ratio`'s ratios): the demo instances are a run-time argument of the trainer,
-so each variant trains every set it has not done yet, times every seed, in one program
-(`jit(vmap(vmap(train)))` over sets x seeds).
+one program (`experiments.programs.Program`: init, a chunk of `iters_per_eval` iterations
+looped on the host, and one evaluation of every chunk's policy at the end; on the CPU a
+`lax.map`, one seed after another: `programs.batched`; seed s is `python -m lfnd_jax.train
+seed=s` up to float rounding, which training amplifies), and writes
+`DIR/<env>_<algo>[_nr<ratio>]/<variant>.json` (eval-return curves per seed, per-evaluation
+means of the demo-weight metrics, timings and SPS, device, git revision, the overrides). A
+variant whose file exists (and was not stopped early) is skipped, so a study can be run in
+pieces that fit a time limit and resumed. `experiments.programs.sweep_groups` is the same on
+several demo sets (`experiments.noise_ratio`'s ratios): the demo instances are a run-time
+argument of the trainer, so each variant trains every set it has not done yet, times every
+seed, in one program (`vmap(vmap(...))` over sets x seeds).
 
 Options (key=value): `study` (table | weighting; which variants), `variants` (comma list to run
 a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n-1), `out`,
@@ -22,7 +24,11 @@ runs), `merge_weightings` (1, the default: variants that differ only in their we
 LfND's forms and deltas, LfND-noW — train in one program, their weightings `vmap`-ed as data
 like the sets: on a GPU an MJX step takes about as long for a few envs as for thousands, so
 they should cost little more than one variant (not yet timed on a GPU); 0: one program per
-variant). Everything after `--` goes to
+variant), `time_budget_s` (each program's training seconds, compile and evaluation excluded:
+no chunk of `iters_per_eval` iterations starts after it, so a sweep ends inside a time limit
+such as a device command's; the curve so far is evaluated and written with `stopped_early`, the
+report marks it with †, and a rerun trains that variant again). Each program prints a line per
+evaluation (env steps, SPS over its runs, the training return). Everything after `--` goes to
 the trainer's config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too,
 is checked (`experiments.options`) before the training code and jax are imported, so a typo is
 reported in about half a second. `python -m experiments.report DIR` turns the files into the

@@ -67,6 +67,7 @@ class TrainState:
 
 
 Demos = Optional[demos_lib.DemoInstances]
+Snapshot = tuple  # (params, normalizer, eval key): a policy as `evaluate_snapshots` takes it
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,7 @@ class Trainer:
     evaluate_in_one_rollout: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # the accelerators' order
     evaluate_in_turn: Callable[[Params, norm.RunningStats, jax.Array], Metrics]  # the CPU's order, the same figures
     chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Metrics]]]
+    train_chunk: Callable[[TrainState, Demos], tuple[TrainState, tuple[Metrics, Snapshot]]]  # `train`'s step
     train: Callable[..., tuple[TrainState, Metrics]]  # (key, demos, weights=None)
 
 
@@ -433,6 +435,13 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         state, eval_metrics = evaluate(state)
         return state, (metrics, eval_metrics)
 
+    def train_chunk(state: TrainState, demos: Demos = None) -> tuple[TrainState, tuple[Metrics, Snapshot]]:
+        """`iterations`, then the policy as `evaluate_snapshots` takes it, with its eval key
+        (`train`'s step; a host loop of it, the snapshots evaluated at the end, is `train`)."""
+        state, metrics = iterations(state, demos)
+        state, k_eval = eval_key(state)
+        return state, (metrics, (state.params, state.normalizer, k_eval))
+
     def train(key: jax.Array, demos: Demos = None, weights: Optional[weighting.WeightSpec] = None) -> tuple[TrainState, Metrics]:
         """A whole run on `demos` (with `weights` as `init`'s); metrics as `make_train_fn`'s,
         the same as a loop of `chunk`.
@@ -447,20 +456,14 @@ def make_trainer(cfg: Any, env: Env, demos: Optional[Any] = None) -> Trainer:
         in turn (2026-12-18, two commands minutes apart).
         """
         state = init(key, demos, weights)
-
-        def train_chunk(state: TrainState, _) -> tuple[TrainState, tuple[Metrics, tuple]]:
-            state, metrics = iterations(state, demos)
-            state, k_eval = eval_key(state)
-            return state, (metrics, (state.params, state.normalizer, k_eval))
-
-        state, (per_iter, snapshots) = jax.lax.scan(train_chunk, state, None, length=sched.num_evals)
+        state, (per_iter, snapshots) = jax.lax.scan(lambda s, _: train_chunk(s, demos), state, None, length=sched.num_evals)
         per_eval = evaluate_snapshots(*snapshots)
         per_iter = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), per_iter)
         return state, {"iteration": per_iter, "eval": per_eval}
 
     return Trainer(
         cfg, sched, networks, bound, instances, init, iteration, iterations, evaluate, evaluate_params,
-        evaluate_snapshots, evaluate_in_one_rollout, evaluate_in_turn, chunk, train,
+        evaluate_snapshots, evaluate_in_one_rollout, evaluate_in_turn, chunk, train_chunk, train,
     )
 
 

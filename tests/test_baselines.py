@@ -20,7 +20,7 @@ from conftest import compiles_of_two_iterations
 from overrides import PENDULUM
 
 from experiments.options import resolved
-from experiments.programs import program
+from experiments.programs import compile_all, program, run_program
 from lfnd_jax import compose_config, losses, make_train_fn, make_trainer, pofd
 from lfnd_jax import config as C
 from lfnd_jax import normalize as norm
@@ -282,7 +282,8 @@ def test_lfnd_weight_forms_train_vmapped_in_one_program(pendulum_env, noisy_demo
     train_cfg, _ = resolved(SMOKE + ["method=lfnd", f"algo={algo}"])
     specs = [weight_spec("one_zero", 10.0), weight_spec("log", 10.0)]
     prog = program(train_cfg, pendulum_env, [noisy_demos, noisy_demos], 2, specs)
-    state, metrics = prog.fn.lower(*prog.args).compile(compiler_options=FAST_COMPILE)(*prog.args)
+    run = run_program(compile_all([prog], 1, FAST_COMPILE)[0], prog)
+    state, metrics = run.states, run.metrics
     check_runs(state, metrics, "lfnd", (2, 2))
     mean, pos = (jax.device_get(metrics["iteration"][k]) for k in ("demo_weight_mean", "demo_weight_pos_frac"))
     # one_zero's weights are 1{g >= 0} (Eq. 5), so their mean is the fraction of positive weights;

@@ -68,7 +68,7 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
 
 
-SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, merge_weightings"
+SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, merge_weightings, time_budget_s"
 
 
 @pytest.mark.parametrize(
@@ -79,6 +79,7 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.sweep", ["variants=rl,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
         ("experiments.sweep", ["seeds=two"], "option seeds: 'two' is not an integer"),
         ("experiments.sweep", ["seeds=0"], "seeds must be >= 1, got 0"),
+        ("experiments.sweep", ["time_budget_s=0"], "time_budget_s must be > 0 seconds (or none), got 0"),
         ("experiments.sweep", ["env=bogus"], "unknown env 'bogus'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
         ("experiments.sweep", ["--", "size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
         ("experiments.sweep", ["env=cartpole", "--", "foo=1"], "unknown config key 'foo' (python -m lfnd_jax.train --cfg job lists the keys)"),
@@ -126,18 +127,31 @@ def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
-    0.2 from the shipped pendulum policies on the cartpole: the two LfND weightings train in one program, and
-    each one's curves are a single-config `make_train_fn` run's; a rerun skips what is done; the
-    report has both tables and the figure."""
+    0.2 from the shipped pendulum policies on the cartpole: a time budget stops every program
+    after its first chunk, and the report marks those runs; the rerun trains them again with a
+    progress line per evaluation; the two LfND weightings train in one program, and each one's
+    curves are a single-config `make_train_fn` run's; a rerun skips what is done; the report has
+    both tables and the figure."""
     args = ["study=weighting", "variants=rl,linear10,log", "env=cartpole", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2", POLICIES]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
-    assert sweep_main(args + trainer) == 0
-    assert "compiled 2 program(s)" in capsys.readouterr().out
     group = tmp_path / "cartpole_ppo_nr0.2"
+    assert sweep_main(args + ["time_budget_s=1e-9"] + trainer) == 0
+    out = capsys.readouterr().out
+    assert out.count("stopped by time_budget_s=1e-09 after 1 of 2 evaluations") == 3, out
+    stopped = json.loads((group / "log.json").read_text())
+    assert stopped["stopped_early"] and (stopped["evals_done"], stopped["num_evals"]) == (1, 2)
+    assert np.asarray(stopped["eval_return"]).shape == (2, 1) and stopped["env_steps"] == [1280]
+    assert "cartpole_ppo_nr0.2/log 1,280 (1 of 2 evaluations)" in report(tmp_path)
+    assert sweep_main(args + trainer) == 0
+    out = capsys.readouterr().out
+    assert out.count("stopped early before (1 of 2 evaluations), trained again") == 3, out
+    assert "compiled 2 program(s)" in out
+    assert "cartpole_ppo_nr0.2/linear10+log: [2/2] 2,560 steps per run |" in out and "SPS over 4 runs" in out, out
     demos = load_demos(group / "demos_nr0.2_seed0.npz")
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 2
     result = json.loads((group / "linear10.json").read_text())
     assert np.asarray(result["eval_return"]).shape == (2, 2) and len(result["env_steps"]) == 2
+    assert not result["stopped_early"] and result["sps"] > 0
     assert np.asarray(result["demo_auroc"]).shape == (2, 2)
     assert result["overrides"][-3:] == ["method=lfnd", "method.weighting=linear", "method.delta=10"]
     log = json.loads((group / "log.json").read_text())
@@ -151,6 +165,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert sweep_main(args + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 3
     text = report(tmp_path)
+    assert "†" not in text
     assert "## Table 1" in text and "## Table 2" in text and "| cartpole_ppo_nr0.2 |" in text
     assert (tmp_path / "cartpole_ppo_nr0.2.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -263,8 +278,8 @@ def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
         ([], "usage:"),
         (["540", "OUT", "with_expert"], "unknown third argument 'with_expert'"),
         (["9m", "OUT"], "SECONDS must be a whole number of seconds, got '9m'"),
-        (["30", "OUT"], "SECONDS must be at least 60, got 30"),
-        (["200", "OUT", "with_experts"], "SECONDS must be at least 300 with with_experts, got 200"),
+        (["300", "OUT"], "SECONDS must be at least 420 for all, got 300"),
+        (["200", "OUT", "trpo"], "SECONDS must be at least 300 for trpo, got 200"),
     ],
 )
 def test_acceptance_runs_script_refuses_bad_arguments_before_starting(tmp_path, args, message):
