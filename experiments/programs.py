@@ -1,5 +1,6 @@
 """The sweeps' training programs: each variant's seeds, demo sets and weightings `vmap`-ed in
-one jitted program, the programs compiled together, run, and their results written as
+one program (`Program`: init, a chunk of iterations looped on the host, one evaluation of every
+chunk's policy), the programs compiled together, run, and their results written as
 `python -m experiments.sweep` describes (`sweep_groups`; also `experiments.noise_ratio`'s).
 `train_seeds` and `train_sets` are the same programs for other studies (noise identification).
 
