@@ -153,8 +153,8 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
 
 
 class Run(NamedTuple):
-    """What `run_program` returns: final states and metrics as `Trainer.train`'s (leading axes
-    [set, seed], curves cut to the evaluations done), and its timings."""
+    """What `run_program` returns: final states (on the device) and metrics (on the host) as
+    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done), and its timings."""
 
     states: Any
     metrics: dict
@@ -194,14 +194,14 @@ def run_program(
         "iteration": jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter),
         "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations),
     }
-    return Run(jax.device_get(states), metrics, done, train_seconds, eval_seconds)
+    return Run(states, metrics, done, train_seconds, eval_seconds)
 
 
 def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
     """`program` run to the end: (final states, metrics) on the host, leading axes [set, seed]."""
     prog = program(train_cfg, env, sets, seeds)
     run = run_program(compile_all([prog], 1)[0], prog)
-    return run.states, run.metrics
+    return jax.device_get(run.states), run.metrics
 
 
 def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
