@@ -60,5 +60,8 @@ def test_train_return_text_says_when_no_episode_ended():
 
     from lfnd_jax.host_loop import train_return_text
 
-    assert train_return_text({"train_episode_return": np.array([np.nan, 10.0, 20.0])}) == "train return 15.0"
-    assert train_return_text({"train_episode_return": np.array([np.nan, np.nan])}) == "no training episode ended"
+    rl = {"loss_value": np.array([1.0, 1.0])}
+    assert train_return_text({**rl, "train_episode_return": np.array([np.nan, 10.0, 20.0])}) == "train return 15.0"
+    assert train_return_text({**rl, "train_episode_return": np.array([np.nan, np.nan])}) == "no training episode ended"
+    il = {"loss_demo": np.array([0.9, 0.75]), "train_episode_return": np.array([np.nan, np.nan])}
+    assert train_return_text(il) == "no rollout (IL), demo NLL 0.750"
