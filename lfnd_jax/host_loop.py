@@ -51,9 +51,9 @@ def mean_train_return(m_iter: dict) -> Optional[float]:
 
 def train_return_text(m_iter: dict) -> str:
     """`mean_train_return` for a progress line; IL (no rollout, so no critic loss) shows its demo
-    NLL instead."""
+    NLL after the last iteration instead, averaged over the runs (leading axes) as the return is."""
     if "loss_value" not in m_iter:
-        return f"no rollout (IL), demo NLL {float(np.asarray(m_iter['loss_demo']).reshape(-1)[-1]):.3f}"
+        return f"no rollout (IL), demo NLL {float(np.asarray(m_iter['loss_demo'])[..., -1].mean()):.3f}"
     mean = mean_train_return(m_iter)
     return f"train return {mean:.1f}" if mean is not None else "no training episode ended"
 

@@ -65,3 +65,5 @@ def test_train_return_text_says_when_no_episode_ended():
     assert train_return_text({**rl, "train_episode_return": np.array([np.nan, np.nan])}) == "no training episode ended"
     il = {"loss_demo": np.array([0.9, 0.75]), "train_episode_return": np.array([np.nan, np.nan])}
     assert train_return_text(il) == "no rollout (IL), demo NLL 0.750"
+    runs = {**il, "loss_demo": np.array([[0.9, 0.5], [0.9, 1.0]])}  # a sweep's [seed, iteration]
+    assert train_return_text(runs) == "no rollout (IL), demo NLL 0.750"
