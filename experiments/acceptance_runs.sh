@@ -2,19 +2,20 @@
 # The GPU runs that issues 4 and 5 are accepted on, as processes side by side on one accelerator
 # (LFND_GPU_SHARE, default 0.9, of its memory split between them), all stopped within SECONDS so
 # that one device command (10 minutes at most) holds them. PART picks them:
-#   table:  OUT/table/walker2d_ppo/       the six table methods x PPO, 3 seeds vmapped (issue 5);
+#   table:  OUT/table/walker2d_ppo/       the six table methods x PPO, 3 seeds vmapped (issue 5), as
+#           two processes: PPO, IL, LbA and POfD in one, LfND-noW and LfND (one program) in the other;
 #   trpo:   OUT/trpo/{walker2d,hopper}_trpo/  TRPO and LfND-TRPO, 3 seeds vmapped (issue 4), one
 #           process per env;
 #   all (the default): table and trpo side by side;
 #   with_experts: all, and OUT/experts/humanoidstandup/, a GPU expert + immature policies and demo
 #           set to replace the CPU-trained ones shipped (training stops SECONDS - 270 s after it
 #           starts, then evaluates; algo.policy_scale=state, as the five GPU experts).
-# Each sweep gives each of its programs (variants; LfND and LfND-noW would share one) the same
-# training time, time_budget_s = (SECONDS - 165 - 40 x programs) / programs (150 s kept for the
-# compiles, 40 s per program for its evaluation, 15 s to spare), so that every program writes its
-# curve, marked stopped_early where the budget ended it, before the process is killed.
+# Each sweep runs with deadline_s = SECONDS - 25: at each program's start, its programs still to
+# run share what is left after 70 s per program for its evaluation, so every program writes its
+# curve, marked stopped_early where its share ended it, before the process is killed, and time a
+# fast program (IL) leaves goes to the next.
 # The sweeps skip variants whose JSON is complete in OUT, so a second command with the same OUT
-# (a copy of the first's files) finishes what the first could not.
+# (a copy of the first's files) finishes what the first could not, with all the time for the rest.
 # Usage: experiments/acceptance_runs.sh SECONDS OUT [all|table|trpo|with_experts]
 # On the device tool, OUT must lie outside $OUT (which brings back 8 files, 2 folders deep at
 # most): `... 540 /tmp/acc trpo; tar czf $OUT/acc.tgz -C /tmp acc` (experiments/README.md).
@@ -24,13 +25,13 @@ usage="usage: $0 SECONDS OUT [all|table|trpo|with_experts]"
 [ $# -ge 2 ] && [ $# -le 3 ] || { echo "$usage" >&2; exit 2; }
 T=$1 out=$2
 part=${3:-all}
-# procs: the processes side by side; least: the smallest SECONDS (the table's five programs need
-# 40 s of training each after their reserves; the expert trains for SECONDS - 270).
+# procs: the processes side by side; least: the smallest SECONDS (the table's first process runs
+# four programs; the expert trains for SECONDS - 270).
 case "$part" in
-  all) procs=3 least=420 ;;
-  table) procs=1 least=420 ;;
+  all) procs=4 least=420 ;;
+  table) procs=2 least=420 ;;
   trpo) procs=2 least=300 ;;
-  with_experts) procs=4 least=420 ;;
+  with_experts) procs=5 least=420 ;;
   *) echo "$0: unknown third argument '$part' (all, table, trpo or with_experts); $usage" >&2; exit 2 ;;
 esac
 case "$T" in
@@ -41,7 +42,7 @@ share=$(memory_share $procs)
 mkdir -p "$out"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
 sweep_sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64)
-budget() { echo $(((T - 165 - 40 * $1) / $1)); }  # budget PROGRAMS: each program's time_budget_s
+sweep_times=(deadline_s=$((T - 25)) eval_reserve_s=70)
 if [ "$part" = with_experts ]; then
   mkdir -p "$out/experts"
   LFND_GPU_SHARE=$share timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
@@ -49,13 +50,15 @@ if [ "$part" = with_experts ]; then
 fi
 if [ "$part" != trpo ]; then
   mkdir -p "$out/table"
-  timeout $((T - 15)) python3 -m experiments.sweep study=table env=walker2d algo=ppo seeds=3 out="$out/table" time_budget_s="$(budget 5)" -- \
-    "${sweep_sizes[@]}" size.num_envs=1024 size.batch_size=128 >>"$out/table/sweep.log" 2>&1 &
+  for variants in rl,il,lba,pofd lfnd_now,lfnd; do
+    timeout $((T - 15)) python3 -m experiments.sweep study=table variants=$variants env=walker2d algo=ppo seeds=3 out="$out/table" "${sweep_times[@]}" -- \
+      "${sweep_sizes[@]}" size.num_envs=1024 size.batch_size=128 >>"$out/table/sweep_${variants//,/_}.log" 2>&1 &
+  done
 fi
 if [ "$part" != table ]; then
   mkdir -p "$out/trpo"
   for env in walker2d hopper; do
-    timeout $((T - 15)) python3 -m experiments.sweep study=table variants=rl,lfnd env=$env algo=trpo seeds=3 out="$out/trpo" time_budget_s="$(budget 2)" -- \
+    timeout $((T - 15)) python3 -m experiments.sweep study=table variants=rl,lfnd env=$env algo=trpo seeds=3 out="$out/trpo" "${sweep_times[@]}" -- \
       "${sweep_sizes[@]}" size.num_envs=512 size.batch_size=64 >>"$out/trpo/sweep_$env.log" 2>&1 &
   done
 fi

@@ -49,6 +49,8 @@ class SweepConfig:
     compile_workers: int = 6
     merge_weightings: int = 1
     time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
+    deadline_s: Optional[float] = None  # the sweep's wall seconds from its start, shared by the programs still to run
+    eval_reserve_s: float = 60.0  # kept back per program still to run, for its evaluation (deadline_s)
 
 
 class Variant(NamedTuple):
@@ -76,6 +78,10 @@ def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
         raise config_lib.ConfigError(f"seeds must be >= 1, got {cfg.seeds}")
     if getattr(cfg, "time_budget_s", None) is not None and cfg.time_budget_s <= 0:
         raise config_lib.ConfigError(f"time_budget_s must be > 0 seconds (or none), got {cfg.time_budget_s:g}")
+    if getattr(cfg, "deadline_s", None) is not None and cfg.deadline_s <= 0:
+        raise config_lib.ConfigError(f"deadline_s must be > 0 seconds (or none), got {cfg.deadline_s:g}")
+    if getattr(cfg, "eval_reserve_s", 0.0) < 0:
+        raise config_lib.ConfigError(f"eval_reserve_s must be >= 0 seconds, got {cfg.eval_reserve_s:g}")
     return cfg, trainer
 
 

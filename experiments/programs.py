@@ -268,6 +268,20 @@ def run_variant(
     return results
 
 
+def program_budget(
+    time_budget_s: Optional[float], deadline: Optional[float], now: float, programs_left: int, eval_reserve_s: float
+) -> Optional[float]:
+    """The training seconds of the next of `programs_left` programs: `time_budget_s`, and with a
+    wall-clock `deadline` at most an even share of what is left of it once each remaining program's
+    `eval_reserve_s` is kept back. Shared at each program's start, so the time that the compile did
+    not take, or a program that ended early (IL trains in seconds) did not use, goes to the later
+    ones, and a rerun that skips finished variants gives the rest all of it. None: no limit."""
+    if deadline is None:
+        return time_budget_s
+    share = max(deadline - now - eval_reserve_s * programs_left, 0.0) / programs_left
+    return share if time_budget_s is None else min(time_budget_s, share)
+
+
 class Group(NamedTuple):
     """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants' files."""
 
@@ -277,12 +291,16 @@ class Group(NamedTuple):
     demos: Demonstrations
 
 
-def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], variants: dict[str, Variant], log=print) -> list[Path]:
+def sweep_groups(
+    cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], variants: dict[str, Variant], log=print, started: Optional[float] = None
+) -> list[Path]:
     """Each of `variants` (the selected ones, as `options.resolved_variants` gives them) on the
     demo set of each noise ratio (None: the env's shipped set), one group directory per set; a variant
     trains the sets whose file is missing in one program (without demos, `rl`, trains once and
     its result is written to each), shared with the variants that differ from it only in their
-    weighting (`merge_weightings`). Returns the directories."""
+    weighting (`merge_weightings`). `cfg.deadline_s` counts from `started` (default: now), and
+    `program_budget` shares it. Returns the directories."""
+    deadline = None if cfg.deadline_s is None else (time.time() if started is None else started) + cfg.deadline_s
     _, first_cfg, first_sched = next(iter(variants.values()))
     env = make_env(cfg.env, first_cfg.env.backend)
     groups = []
@@ -317,12 +335,13 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], vari
     compile_seconds = time.time() - t
     if plans:
         log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
-    for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
+    for i, ((runs, sched, uses_demos, prog), fn) in enumerate(zip(plans, compiled)):
+        budget = program_budget(cfg.time_budget_s, deadline, time.time(), len(plans) - i, cfg.eval_reserve_s)
         in_program = list(dict.fromkeys(name for name, _ in runs))
         num_sets = len(runs) if uses_demos else 1
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
-        results = run_variant(fn, prog, sched, num_sets, cfg.seeds, cfg.time_budget_s, progress)
+        results = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress)
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(
@@ -339,7 +358,7 @@ def sweep_groups(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], vari
             tmp.replace(path)
             final = np.asarray(result["eval_return"])[:, -1]
             stopped = (
-                f"; stopped by time_budget_s={cfg.time_budget_s:g} after {result['evals_done']} of {result['num_evals']} evaluations"
+                f"; stopped by its training budget ({budget:.3g} s) after {result['evals_done']} of {result['num_evals']} evaluations"
                 if result["stopped_early"] else ""
             )
             log(

@@ -27,7 +27,11 @@ they should cost little more than one variant (not yet timed on a GPU); 0: one p
 variant), `time_budget_s` (each program's training seconds, compile and evaluation excluded:
 no chunk of `iters_per_eval` iterations starts after it, so a sweep ends inside a time limit
 such as a device command's; the curve so far is evaluated and written with `stopped_early`, the
-report marks it with †, and a rerun trains that variant again). Each program prints a line per
+report marks it with †, and a rerun trains that variant again), `deadline_s` (the sweep's wall
+seconds from its start, compile included: at each program's start, the programs still to run
+share what is left of it after `eval_reserve_s`, default 60, per program for its evaluation,
+so time a fast program (IL) or a skipped one leaves goes to the others; with `time_budget_s` too,
+the smaller of the two). Each program prints a line per
 evaluation (env steps, SPS over its runs, the training return). Everything after `--` goes to
 the trainer's config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too,
 is checked (`experiments.options`) before the training code and jax are imported, so a typo is
@@ -38,6 +42,7 @@ paper's tables and figures.
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -46,10 +51,11 @@ from experiments.options import SweepConfig, parse, resolved_variants, run_cli, 
 
 def sweep(cfg: SweepConfig, trainer_overrides: list[str], log=print) -> Path:
     """Run every selected variant not done yet on `cfg.noise_ratio`'s set; return the group directory."""
+    started = time.time()  # deadline_s counts from here, before jax's import and the compiles
     variants = resolved_variants(cfg.env, cfg.algo, trainer_overrides, selected(cfg))
     from experiments.programs import sweep_groups  # jax's import takes seconds: only once every option is checked
 
-    return sweep_groups(cfg, [cfg.noise_ratio], variants, log)[0]
+    return sweep_groups(cfg, [cfg.noise_ratio], variants, log, started)[0]
 
 
 def main(argv: Optional[list] = None) -> int:

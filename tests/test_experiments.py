@@ -15,7 +15,7 @@ from fresh_main import run_main
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import main as noise_ratio_main
 from experiments.options import STUDIES, resolved
-from experiments.programs import mean_per_eval
+from experiments.programs import mean_per_eval, program_budget
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -68,7 +68,7 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
 
 
-SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, merge_weightings, time_budget_s"
+SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, merge_weightings, time_budget_s, deadline_s, eval_reserve_s"
 
 
 @pytest.mark.parametrize(
@@ -80,6 +80,8 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.sweep", ["seeds=two"], "option seeds: 'two' is not an integer"),
         ("experiments.sweep", ["seeds=0"], "seeds must be >= 1, got 0"),
         ("experiments.sweep", ["time_budget_s=0"], "time_budget_s must be > 0 seconds (or none), got 0"),
+        ("experiments.sweep", ["deadline_s=-5"], "deadline_s must be > 0 seconds (or none), got -5"),
+        ("experiments.sweep", ["eval_reserve_s=-1"], "eval_reserve_s must be >= 0 seconds, got -1"),
         ("experiments.sweep", ["env=bogus"], "unknown env 'bogus'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
         ("experiments.sweep", ["--", "size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
         ("experiments.sweep", ["env=cartpole", "--", "foo=1"], "unknown config key 'foo' (python -m lfnd_jax.train --cfg job lists the keys)"),
@@ -125,19 +127,30 @@ def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module
     assert not list(tmp_path.iterdir())
 
 
+def test_program_budget_shares_what_is_left_of_the_deadline():
+    """Hand-computed: 300 s left, 3 programs to run, 60 s kept back for each one's evaluation ->
+    (300 - 180) / 3 = 40 s; capped by time_budget_s; none left -> 0 (the first chunk still runs);
+    no deadline -> time_budget_s as given."""
+    assert program_budget(None, 1300.0, 1000.0, 3, 60.0) == 40.0
+    assert program_budget(25.0, 1300.0, 1000.0, 3, 60.0) == 25.0
+    assert program_budget(None, 1300.0, 1000.0, 1, 60.0) == 240.0
+    assert program_budget(None, 1100.0, 1000.0, 2, 60.0) == 0.0
+    assert program_budget(7.0, None, 1000.0, 2, 60.0) == 7.0 and program_budget(None, None, 0.0, 1, 60.0) is None
+
+
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
-    0.2 from the shipped pendulum policies on the cartpole: a time budget stops every program
-    after its first chunk, and the report marks those runs; the rerun trains them again with a
+    0.2 from the shipped pendulum policies on the cartpole: a deadline already past when training
+    starts stops every program after its first chunk, and the report marks those runs; the rerun trains them again with a
     progress line per evaluation; the two LfND weightings train in one program, and each one's
     curves are a single-config `make_train_fn` run's; a rerun skips what is done; the report has
     both tables and the figure."""
     args = ["study=weighting", "variants=rl,linear10,log", "env=cartpole", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2", POLICIES]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     group = tmp_path / "cartpole_ppo_nr0.2"
-    assert sweep_main(args + ["time_budget_s=1e-9"] + trainer) == 0
+    assert sweep_main(args + ["deadline_s=1"] + trainer) == 0
     out = capsys.readouterr().out
-    assert out.count("stopped by time_budget_s=1e-09 after 1 of 2 evaluations") == 3, out
+    assert out.count("stopped by its training budget (0 s) after 1 of 2 evaluations") == 3, out
     stopped = json.loads((group / "log.json").read_text())
     assert stopped["stopped_early"] and (stopped["evals_done"], stopped["num_evals"]) == (1, 2)
     assert np.asarray(stopped["eval_return"]).shape == (2, 1) and stopped["env_steps"] == [1280]
