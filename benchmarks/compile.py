@@ -79,11 +79,13 @@ def _child_args(s: dict) -> list[str]:
 
 
 def run(s: dict) -> dict:
-    """For each of `programs`: a cold then a warm child; each phase's timestamps and the parent's wall clock."""
+    """For each of `programs`: a cold then a warm child; each phase's timestamps and the parent's
+    wall clock. After each child the runs so far are written (`common.save_progress`), so a
+    command cut off by its time limit keeps each finished child's phases."""
     unknown = sorted(set(s["programs"]) - {"stored", "traced"})
     if unknown:
         raise common.UsageError(f"programs: unknown {', '.join(unknown)} (known: stored, traced)")
-    runs = {}
+    runs, meta = {}, common.metadata()
     for programs in s["programs"]:
         with tempfile.TemporaryDirectory(prefix="lfnd_compile_bench_") as cache:
             env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
@@ -100,7 +102,8 @@ def run(s: dict) -> dict:
                 runs[name] = dict(out, process_wall_s=wall, cache_files=sum(len(f) for _, _, f in os.walk(cache)))
                 print(f"[compile] {name}: first iteration after {out['marks']['time_to_first_iteration_s']:.1f} s "
                       f"(process {wall:.1f} s)", file=sys.stderr, flush=True)
-    return dict(benchmark="compile", settings=s, meta=common.metadata(), runs=runs)
+                common.save_progress(s, "compile", dict(benchmark="compile", settings=s, meta=meta, runs=runs), f"the children after {name}")
+    return dict(benchmark="compile", settings=s, meta=meta, runs=runs)
 
 
 def markdown(r: dict) -> str:
