@@ -8,7 +8,10 @@ and every seed in ONE compiled program (the sets share their shape, and the demo
 a run-time argument), one group directory per ratio as `experiments.sweep` writes it; resumable
 per variant (a rerun trains only the ratios whose file is missing). Then the improvement ratio
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
-method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`.
+method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`;
+a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`) as in
+`experiments.sweep`: the programs share what is left of the wall-clock deadline, so a piece of the
+study fits a device command, and a rerun trains the unfinished runs again.
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
 """
 
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -37,18 +41,33 @@ class NoiseRatioConfig:
     demo_seed: int = 0
     policies: Optional[str] = None  # None: the env's shipped policies
     out: str = "experiments/results/noise_ratio"
+    deadline_s: Optional[float] = None  # as experiments.sweep's: wall seconds from the start, shared by the programs
+    eval_reserve_s: float = 60.0  # kept back per program still to run (deadline_s)
+
+
+def compared_methods(groups: dict[float, dict[str, dict]]) -> list[str]:
+    """The table variants other than LfND that ran at any ratio, in the table's order."""
+    return [v for v in STUDIES["table"] if v != "lfnd" and any(v in g for g in groups.values())]
 
 
 def improvement_ratios(groups: dict[float, dict[str, dict]]) -> dict[str, list[Optional[float]]]:
     """Per method: mean(LfND's curve mean) / mean(the method's), one value per noise ratio."""
-    methods = [v for v in STUDIES["table"] if v != "lfnd" and any(v in g for g in groups.values())]
-    out = {}
-    for method in methods:
-        out[method] = [
+    return {
+        method: [
             float(statistics(g["lfnd"])["mean"].mean() / statistics(g[method])["mean"].mean()) if method in g and "lfnd" in g else None
             for g in groups.values()
         ]
-    return out
+        for method in compared_methods(groups)
+    }
+
+
+def stopped_early(groups: dict[float, dict[str, dict]]) -> dict[str, list[bool]]:
+    """Per method, per ratio: whether LfND's or the method's run there was stopped by a time
+    budget, so that its ratio compares curves of different lengths (marked † in the table)."""
+    return {
+        method: [any(g.get(v, {}).get("stopped_early", False) for v in ("lfnd", method)) for g in groups.values()]
+        for method in compared_methods(groups)
+    }
 
 
 def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
@@ -62,7 +81,7 @@ def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
         raise config_lib.ConfigError("variants must include lfnd (the study compares LfND with the others)")
     sweep_cfg = SweepConfig(
         study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed,
-        policies=cfg.policies,
+        policies=cfg.policies, deadline_s=cfg.deadline_s, eval_reserve_s=cfg.eval_reserve_s,
     )
     return ratios, sweep_cfg
 
@@ -70,13 +89,14 @@ def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
 def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=print) -> dict:
     """Every selected variant on every ratio's set (those not done yet), then LfND's improvement
     ratio over each other method per noise ratio."""
+    started = time.time()  # deadline_s counts from here
     ratios, sweep_cfg = study_sweep(cfg)
     variants = resolved_variants(cfg.env, cfg.algo, trainer_overrides, selected(sweep_cfg))
     from experiments.programs import sweep_groups  # jax's import takes seconds: only once every option is checked
 
-    group_dirs = sweep_groups(sweep_cfg, ratios, variants, log)
+    group_dirs = sweep_groups(sweep_cfg, ratios, variants, log, started)
     groups = {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)}
-    return dict(env=cfg.env, algo=cfg.algo, ratios=ratios, improvement=improvement_ratios(groups))
+    return dict(env=cfg.env, algo=cfg.algo, ratios=ratios, improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
 
 
 def write(result: dict, out: Path) -> str:
@@ -94,8 +114,10 @@ def write(result: dict, out: Path) -> str:
         "|---" * (len(ratios) + 1) + "|",
     ]
     fig, ax = plt.subplots(figsize=(6, 4))
+    marks = result.get("stopped_early", {})
     for method, values in result["improvement"].items():
-        lines.append(f"| {method} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in values) + " |")
+        dagger = marks.get(method, [False] * len(values))
+        lines.append(f"| {method} | " + " | ".join("–" if v is None else f"{v:.2f}" + " †" * d for v, d in zip(values, dagger)) + " |")
         ax.plot(ratios, [np.nan if v is None else v for v in values], marker="o", label=f"LfND / {method}")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("noise ratio")
@@ -105,6 +127,8 @@ def write(result: dict, out: Path) -> str:
     fig.tight_layout()
     fig.savefig(out / f"{name}.png", dpi=100)
     plt.close(fig)
+    if any(any(d) for d in marks.values()):
+        lines.append("\n† LfND's or the method's run at that ratio was stopped by its time budget (`deadline_s`), so the two curves differ in length.")
     text = "\n".join(lines) + "\n"
     (out / f"{name}.md").write_text(text)
     return text

@@ -13,7 +13,7 @@ import pytest
 from fresh_main import run_main
 
 from experiments.noise_identification import main as noise_id_main
-from experiments.noise_ratio import main as noise_ratio_main
+from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved
 from experiments.programs import mean_per_eval, program_budget
 from experiments.report import main as report_main, report
@@ -268,6 +268,18 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     assert noise_ratio_main(args + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 4
     assert noise_ratio_main(["variants=rl,il"]) == 2
+
+
+def test_noise_ratio_table_marks_ratios_with_a_stopped_run(tmp_path):
+    """Hand-computed: at ratio 0 LfND's curve mean 4 over rl's 2 -> 2.00; at 0.5, 2 over 2 -> 1.00,
+    where rl's run was stopped early, so that cell carries a † and the table says why."""
+    run = lambda curve, stopped=False: {"eval_return": [curve], "stopped_early": stopped}
+    groups = {0.0: {"rl": run([1.0, 3.0]), "lfnd": run([4.0, 4.0])}, 0.5: {"rl": run([2.0], True), "lfnd": run([1.0, 3.0])}}
+    assert improvement_ratios(groups) == {"rl": [2.0, 1.0]}
+    assert stopped_early(groups) == {"rl": [False, True]}
+    result = dict(env="cartpole", algo="ppo", ratios=[0.0, 0.5], improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
+    text = write_noise_ratio(result, tmp_path)
+    assert "| rl | 2.00 | 1.00 † |" in text and "stopped by its time budget" in text, text
 
 
 def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
