@@ -25,13 +25,14 @@ usage="usage: $0 SECONDS OUT [all|table|trpo|with_experts]"
 [ $# -ge 2 ] && [ $# -le 3 ] || { echo "$usage" >&2; exit 2; }
 T=$1 out=$2
 part=${3:-all}
-# procs: the processes side by side; least: the smallest SECONDS (the table's first process runs
-# four programs; the expert trains for SECONDS - 270).
+# procs: the memory shares (one per process; humanoidstandup's expert at 16384 envs takes two);
+# least: the smallest SECONDS (the table's first process runs four programs; the expert trains
+# for SECONDS - 270).
 case "$part" in
   all) procs=4 least=420 ;;
   table) procs=2 least=420 ;;
   trpo) procs=2 least=300 ;;
-  with_experts) procs=5 least=420 ;;
+  with_experts) procs=6 least=420 ;;
   *) echo "$0: unknown third argument '$part' (all, table, trpo or with_experts); $usage" >&2; exit 2 ;;
 esac
 case "$T" in
@@ -45,7 +46,7 @@ sweep_sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20
 sweep_times=(deadline_s=$((T - 25)) eval_reserve_s=70)
 if [ "$part" = with_experts ]; then
   mkdir -p "$out/experts"
-  LFND_GPU_SHARE=$share timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
+  LFND_GPU_SHARE=$(python3 -c "print(2 * $share)") timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
     size=gpu size.num_envs=16384 num_timesteps=6e7 algo.policy_scale=state time_budget_s=$((T - 270)) >"$out/experts/make.log" 2>&1 &
 fi
 if [ "$part" != trpo ]; then
