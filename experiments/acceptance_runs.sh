@@ -10,10 +10,10 @@
 #   with_experts: all, and OUT/experts/humanoidstandup/, a GPU expert + immature policies and demo
 #           set to replace the CPU-trained ones shipped (training stops SECONDS - 270 s after it
 #           starts, then evaluates; algo.policy_scale=state, as the five GPU experts).
-# Each sweep runs with deadline_s = SECONDS - 25: at each program's start, its programs still to
-# run share what is left after 70 s per program for its evaluation, so every program writes its
-# curve, marked stopped_early where its share ended it, before the process is killed, and time a
-# fast program (IL) leaves goes to the next.
+# Each sweep runs with deadline_s = SECONDS - 25 and eval_reserve_s = 70: its programs run in turn,
+# each with what is left after 70 s for its evaluation, so a program writes its curve (marked
+# stopped_early if the deadline ended it) before the process is killed, and once less than 140 s
+# is left the rest are not started.
 # The sweeps skip variants whose JSON is complete in OUT, so a second command with the same OUT
 # (a copy of the first's files) finishes what the first could not, with all the time for the rest.
 # Usage: experiments/acceptance_runs.sh SECONDS OUT [all|table|trpo|with_experts]

@@ -10,8 +10,8 @@ per variant (a rerun trains only the ratios whose file is missing). Then the imp
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
 method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`;
 a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`) as in
-`experiments.sweep`: the programs share what is left of the wall-clock deadline, so a piece of the
-study fits a device command, and a rerun trains the unfinished runs again.
+`experiments.sweep`: each program gets what is left of the wall-clock deadline and the rest wait
+for a rerun, so a piece of the study fits a device command.
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
 """
 
@@ -41,8 +41,8 @@ class NoiseRatioConfig:
     demo_seed: int = 0
     policies: Optional[str] = None  # None: the env's shipped policies
     out: str = "experiments/results/noise_ratio"
-    deadline_s: Optional[float] = None  # as experiments.sweep's: wall seconds from the start, shared by the programs
-    eval_reserve_s: float = 60.0  # kept back per program still to run (deadline_s)
+    deadline_s: Optional[float] = None  # as experiments.sweep's: wall seconds from the start for the programs, in turn
+    eval_reserve_s: float = 60.0  # kept back for a program's evaluation (deadline_s)
 
 
 def compared_methods(groups: dict[float, dict[str, dict]]) -> list[str]:

@@ -49,8 +49,8 @@ class SweepConfig:
     compile_workers: int = 6
     merge_weightings: int = 1
     time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
-    deadline_s: Optional[float] = None  # the sweep's wall seconds from its start, shared by the programs still to run
-    eval_reserve_s: float = 60.0  # kept back per program still to run, for its evaluation (deadline_s)
+    deadline_s: Optional[float] = None  # the sweep's wall seconds from its start; each program gets what is left of it
+    eval_reserve_s: float = 60.0  # kept back for a program's evaluation; none starts with less than twice it left (deadline_s)
 
 
 class Variant(NamedTuple):

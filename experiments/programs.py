@@ -269,17 +269,20 @@ def run_variant(
 
 
 def program_budget(
-    time_budget_s: Optional[float], deadline: Optional[float], now: float, programs_left: int, eval_reserve_s: float
-) -> Optional[float]:
-    """The training seconds of the next of `programs_left` programs: `time_budget_s`, and with a
-    wall-clock `deadline` at most an even share of what is left of it once each remaining program's
-    `eval_reserve_s` is kept back. Shared at each program's start, so the time that the compile did
-    not take, or a program that ended early (IL trains in seconds) did not use, goes to the later
-    ones, and a rerun that skips finished variants gives the rest all of it. None: no limit."""
+    time_budget_s: Optional[float], deadline: Optional[float], now: float, eval_reserve_s: float
+) -> tuple[bool, Optional[float]]:
+    """(start the next program?, its training seconds or None for no limit): `time_budget_s`, and
+    with a wall-clock `deadline` at most what is left of it after the program's `eval_reserve_s`.
+    The programs run one after another and one cut short is trained again from the start on a
+    rerun, so each is given all that is left rather than an even share that none might finish
+    in; once less than twice `eval_reserve_s` is left, no program starts (a first chunk and an
+    evaluation would be spent on a curve the rerun replaces)."""
     if deadline is None:
-        return time_budget_s
-    share = max(deadline - now - eval_reserve_s * programs_left, 0.0) / programs_left
-    return share if time_budget_s is None else min(time_budget_s, share)
+        return True, time_budget_s
+    left = deadline - now - eval_reserve_s
+    if left < eval_reserve_s:
+        return False, 0.0
+    return True, left if time_budget_s is None else min(time_budget_s, left)
 
 
 class Group(NamedTuple):
@@ -298,8 +301,8 @@ def sweep_groups(
     demo set of each noise ratio (None: the env's shipped set), one group directory per set; a variant
     trains the sets whose file is missing in one program (without demos, `rl`, trains once and
     its result is written to each), shared with the variants that differ from it only in their
-    weighting (`merge_weightings`). `cfg.deadline_s` counts from `started` (default: now), and
-    `program_budget` shares it. Returns the directories."""
+    weighting (`merge_weightings`). `cfg.deadline_s` counts from `started` (default: now);
+    `program_budget` gives each program its time, or none. Returns the directories."""
     deadline = None if cfg.deadline_s is None else (time.time() if started is None else started) + cfg.deadline_s
     _, first_cfg, first_sched = next(iter(variants.values()))
     env = make_env(cfg.env, first_cfg.env.backend)
@@ -335,11 +338,14 @@ def sweep_groups(
     compile_seconds = time.time() - t
     if plans:
         log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
-    for i, ((runs, sched, uses_demos, prog), fn) in enumerate(zip(plans, compiled)):
-        budget = program_budget(cfg.time_budget_s, deadline, time.time(), len(plans) - i, cfg.eval_reserve_s)
+    for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
+        start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), cfg.eval_reserve_s)
         in_program = list(dict.fromkeys(name for name, _ in runs))
         num_sets = len(runs) if uses_demos else 1
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
+        if not start:
+            log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x eval_reserve_s)")
+            continue
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
         results = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress)
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):

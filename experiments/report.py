@@ -5,7 +5,7 @@ eval-return curve ± std over seeds per variant, with the demos' average return 
 paper's "Performance comparison" figures) and `DIR/report.md` with two tables in the paper's
 layout, groups as rows and variants as columns: Table 1, the mean eval return over the learning
 curve, and Table 2, the max eval return, each mean ± std over seeds; the best mean per row is
-bold, and a † marks a run that the sweep's time budget (`time_budget_s`, or its share of `deadline_s`) stopped
+bold, and a † marks a run that the sweep's time budget (`time_budget_s` or `deadline_s`) stopped
 before its last evaluation.
 """
 

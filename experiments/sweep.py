@@ -28,10 +28,11 @@ variant), `time_budget_s` (each program's training seconds, compile and evaluati
 no chunk of `iters_per_eval` iterations starts after it, so a sweep ends inside a time limit
 such as a device command's; the curve so far is evaluated and written with `stopped_early`, the
 report marks it with †, and a rerun trains that variant again), `deadline_s` (the sweep's wall
-seconds from its start, compile included: at each program's start, the programs still to run
-share what is left of it after `eval_reserve_s`, default 60, per program for its evaluation,
-so time a fast program (IL) or a skipped one leaves goes to the others; with `time_budget_s` too,
-the smaller of the two). Each program prints a line per
+seconds from its start, compile included: the programs run one after another, each with what is
+left of it after `eval_reserve_s`, default 60, for its evaluation (with `time_budget_s` too, the
+smaller of the two), and once less than twice `eval_reserve_s` is left the rest are not started
+and a rerun trains them; so a command's time goes to finishing programs, not to stopping all of
+them early). Each program prints a line per
 evaluation (env steps, SPS over its runs, the training return). Everything after `--` goes to
 the trainer's config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too,
 is checked (`experiments.options`) before the training code and jax are imported, so a typo is

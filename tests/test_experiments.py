@@ -127,21 +127,20 @@ def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module
     assert not list(tmp_path.iterdir())
 
 
-def test_program_budget_shares_what_is_left_of_the_deadline():
-    """Hand-computed: 300 s left, 3 programs to run, 60 s kept back for each one's evaluation ->
-    (300 - 180) / 3 = 40 s; capped by time_budget_s; none left -> 0 (the first chunk still runs);
-    no deadline -> time_budget_s as given."""
-    assert program_budget(None, 1300.0, 1000.0, 3, 60.0) == 40.0
-    assert program_budget(25.0, 1300.0, 1000.0, 3, 60.0) == 25.0
-    assert program_budget(None, 1300.0, 1000.0, 1, 60.0) == 240.0
-    assert program_budget(None, 1100.0, 1000.0, 2, 60.0) == 0.0
-    assert program_budget(7.0, None, 1000.0, 2, 60.0) == 7.0 and program_budget(None, None, 0.0, 1, 60.0) is None
+def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
+    """Hand-computed: 300 s left, 60 s kept back for the evaluation -> 240 s of training; capped
+    by time_budget_s; 119 s left (< 2 x 60) -> not started; no deadline -> time_budget_s as given."""
+    assert program_budget(None, 1300.0, 1000.0, 60.0) == (True, 240.0)
+    assert program_budget(25.0, 1300.0, 1000.0, 60.0) == (True, 25.0)
+    assert program_budget(None, 1120.0, 1000.0, 60.0) == (True, 60.0)
+    assert program_budget(None, 1119.0, 1000.0, 60.0) == (False, 0.0)
+    assert program_budget(7.0, None, 1000.0, 60.0) == (True, 7.0) and program_budget(None, None, 0.0, 60.0) == (True, None)
 
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
-    0.2 from the shipped pendulum policies on the cartpole: a deadline already past when training
-    starts stops every program after its first chunk, and the report marks those runs; the rerun trains them again with a
+    0.2 from the shipped pendulum policies on the cartpole: a deadline too close to start them
+    starts none; a time budget stops every program after its first chunk, and the report marks those runs; the rerun trains them again with a
     progress line per evaluation; the two LfND weightings train in one program, and each one's
     curves are a single-config `make_train_fn` run's; a rerun skips what is done; the report has
     both tables and the figure."""
@@ -150,7 +149,11 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     group = tmp_path / "cartpole_ppo_nr0.2"
     assert sweep_main(args + ["deadline_s=1"] + trainer) == 0
     out = capsys.readouterr().out
-    assert out.count("stopped by its training budget (0 s) after 1 of 2 evaluations") == 3, out
+    assert out.count("not started") == 2 and "cartpole_ppo_nr0.2/linear10+log: not started" in out, out
+    assert not list(group.glob("*.json"))
+    assert sweep_main(args + ["time_budget_s=1e-9"] + trainer) == 0
+    out = capsys.readouterr().out
+    assert out.count("stopped by its training budget (1e-09 s) after 1 of 2 evaluations") == 3, out
     stopped = json.loads((group / "log.json").read_text())
     assert stopped["stopped_early"] and (stopped["evals_done"], stopped["num_evals"]) == (1, 2)
     assert np.asarray(stopped["eval_return"]).shape == (2, 1) and stopped["env_steps"] == [1280]
