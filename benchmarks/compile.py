@@ -85,7 +85,7 @@ def run(s: dict) -> dict:
     unknown = sorted(set(s["programs"]) - {"stored", "traced"})
     if unknown:
         raise common.UsageError(f"programs: unknown {', '.join(unknown)} (known: stored, traced)")
-    runs, meta = {}, common.metadata()
+    result = dict(benchmark="compile", settings=s, meta=common.metadata(), runs={})
     for programs in s["programs"]:
         with tempfile.TemporaryDirectory(prefix="lfnd_compile_bench_") as cache:
             env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
@@ -99,11 +99,11 @@ def run(s: dict) -> dict:
                 if proc.returncode:
                     raise RuntimeError(f"compile benchmark child ({name}) exited {proc.returncode}:\n{proc.stderr[-3000:]}")
                 out = json.loads(proc.stdout.strip().splitlines()[-1])
-                runs[name] = dict(out, process_wall_s=wall, cache_files=sum(len(f) for _, _, f in os.walk(cache)))
+                result["runs"][name] = dict(out, process_wall_s=wall, cache_files=sum(len(f) for _, _, f in os.walk(cache)))
                 print(f"[compile] {name}: first iteration after {out['marks']['time_to_first_iteration_s']:.1f} s "
                       f"(process {wall:.1f} s)", file=sys.stderr, flush=True)
-                common.save_progress(s, "compile", dict(benchmark="compile", settings=s, meta=meta, runs=runs), f"the children after {name}")
-    return dict(benchmark="compile", settings=s, meta=meta, runs=runs)
+                common.save_progress(s, "compile", result, f"the children after {name}")
+    return result
 
 
 def markdown(r: dict) -> str:
