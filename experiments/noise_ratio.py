@@ -114,10 +114,9 @@ def write(result: dict, out: Path) -> str:
         "|---" * (len(ratios) + 1) + "|",
     ]
     fig, ax = plt.subplots(figsize=(6, 4))
-    marks = result.get("stopped_early", {})
+    marks = result["stopped_early"]
     for method, values in result["improvement"].items():
-        dagger = marks.get(method, [False] * len(values))
-        lines.append(f"| {method} | " + " | ".join("–" if v is None else f"{v:.2f}" + " †" * d for v, d in zip(values, dagger)) + " |")
+        lines.append(f"| {method} | " + " | ".join("–" if v is None else f"{v:.2f}" + " †" * d for v, d in zip(values, marks[method])) + " |")
         ax.plot(ratios, [np.nan if v is None else v for v in values], marker="o", label=f"LfND / {method}")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("noise ratio")
