@@ -11,7 +11,10 @@ instances from bad ones?
    same trainer settings) trains on each group alone, `seeds` seeds each, all groups and seeds in
    one program (the groups are packed to one shape); its mean / max / final eval return per
    group is the study's figure.
-Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`. Seeds are 0..n-1. The demo set is
+Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`, and step 1's weights to
+`lfnd_weights.npz` there as soon as LfND is trained: a rerun with the same options reads them
+instead of training LfND again, so the study fits two device commands where it does not fit one
+(another run's weights in that file are an error naming it). Seeds are 0..n-1. The demo set is
 the trainer's `demos=` (after `--`; a path or a shipped set's name), else the env's shipped set.
 Every option, the trainer's too, is checked before the training (`experiments.weight_groups`)
 and jax are imported, so a typo costs half a second.
@@ -92,7 +95,8 @@ def main(argv: Optional[list] = None) -> int:
         runs = checked_runs(cfg, trainer_overrides)
         from experiments.weight_groups import noise_identification  # jax's import takes seconds: only once every option is checked
 
-        print(write(noise_identification(runs, cfg.seeds, cfg.groups), Path(cfg.out) / f"{cfg.env}_{cfg.algo}"))
+        out_dir = Path(cfg.out) / f"{cfg.env}_{cfg.algo}"
+        print(write(noise_identification(runs, cfg.seeds, cfg.groups, weights_path=out_dir / "lfnd_weights.npz"), out_dir))
 
     return run_cli(body)
 

@@ -8,12 +8,17 @@ options are checked.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Optional
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from experiments.options import Variant
 from experiments.programs import train_sets, train_seeds
+from lfnd_jax import config as config_lib
 from lfnd_jax import weighting
 from lfnd_jax.demos import DemoError, Demonstrations, instances, load_demos
 from lfnd_jax.envs import make_env
@@ -42,10 +47,46 @@ def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int
     return out
 
 
-def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=print) -> dict:
-    """The study's steps 1-3, `seeds` seeds of `runs["lfnd"]` and of `runs["il"]` on each of
-    `groups` weight groups (the CLI's checked configs): the result the CLI writes."""
+def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, seeds: int, path: Optional[Path], log=print) -> dict:
+    """Step 1: each valid demo instance's weight averaged over every iteration of `seeds` LfND
+    runs (`per_seed`, [S, M] in the trainer's instance order), LfND's final eval returns and the
+    env steps. Kept in `path` (an .npz, written whole or not at all) and read back from it on a
+    rerun with the same overrides and seeds, so a study that a command's time limit ends during
+    its IL step does not train LfND again; `ConfigError` if `path` holds another run's weights."""
     overrides, lfnd_cfg, sched = runs["lfnd"]
+    if path is not None and path.exists():
+        with np.load(path) as f:
+            stored = dict(meta=json.loads(str(f["meta"])), per_seed=f["per_seed"], lfnd_final_return=f["lfnd_final_return"])
+        wanted = dict(overrides=list(overrides), seeds=seeds)
+        if {k: stored["meta"].get(k) for k in wanted} != wanted:
+            raise config_lib.ConfigError(
+                f"{path}: LfND weights of another run (overrides {stored['meta'].get('overrides')}, seeds {stored['meta'].get('seeds')}; "
+                f"this one: {wanted['overrides']}, seeds {seeds}); delete it or choose another out="
+            )
+        log(f"LfND's weights read from {path} (trained before), not trained again")
+        return dict(stored["meta"], per_seed=stored["per_seed"], lfnd_final_return=stored["lfnd_final_return"])
+    state, metrics = train_seeds(lfnd_cfg, env, demos, seeds)
+    valid = np.asarray(instances(demos, lfnd_cfg.env.discounting).valid)  # the trainer's layout: valid instances first
+    result = dict(
+        overrides=list(overrides), seeds=seeds, env_steps=sched.num_iterations * sched.env_steps_per_iter,
+        per_seed=(np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid],
+        lfnd_final_return=np.asarray(metrics["eval"]["eval_return"])[:, -1],
+    )
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = {k: result[k] for k in ("overrides", "seeds", "env_steps")}
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, meta=json.dumps(meta), per_seed=result["per_seed"], lfnd_final_return=result["lfnd_final_return"])
+        tmp.replace(path)
+        log(f"LfND's weights written to {path}")
+    return result
+
+
+def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=print, weights_path: Optional[Path] = None) -> dict:
+    """The study's steps 1-3, `seeds` seeds of `runs["lfnd"]` and of `runs["il"]` on each of
+    `groups` weight groups (the CLI's checked configs): the result the CLI writes. Step 1's
+    weights are kept in `weights_path` (`lfnd_weights`)."""
+    _, lfnd_cfg, sched = runs["lfnd"]
     il_cfg = runs["il"].train_cfg
     env_name = lfnd_cfg.env.name
     env = make_env(env_name, lfnd_cfg.env.backend)
@@ -53,11 +94,10 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
     if demos.noisy is None:
         raise DemoError(f"the {env_name} set has no `noisy` flags: nothing to identify")
 
-    state, lfnd_metrics = train_seeds(lfnd_cfg, env, demos, seeds)
-    inst = instances(demos, lfnd_cfg.env.discounting)  # the trainer's layout: valid instances first, then padding
-    valid = np.asarray(inst.valid)
-    per_seed = (np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid]  # [S, M]
-    traj_index = np.asarray(inst.traj_index)[valid]
+    lfnd = lfnd_weights(runs, env, demos, seeds, weights_path, log)
+    per_seed = lfnd["per_seed"]  # [S, M]
+    inst = instances(demos, lfnd_cfg.env.discounting)
+    traj_index = np.asarray(inst.traj_index)[np.asarray(inst.valid)]
     auroc = [
         float(weighting.auroc(weighting.trajectory_means(jnp.asarray(w), traj_index, demos.num_trajectories), ~demos.noisy))
         for w in per_seed
@@ -73,8 +113,8 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
         log(f"group {g + 1}/{groups}: mean weight {group.meta['mean_weight']:.3f}, noisy {group.meta['noisy_fraction']:.2f}, IL final {curves[:, -1].mean():.1f}")
     returns = demos.returns()
     return dict(
-        env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=overrides, weighting=lfnd_cfg.method.weighting,
-        auroc=auroc, lfnd_final_return=np.asarray(lfnd_metrics["eval"]["eval_return"])[:, -1].tolist(), groups=rows,
-        env_steps=sched.num_iterations * sched.env_steps_per_iter, device=jax.devices()[0].device_kind, git=git_revision(),
+        env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=lfnd["overrides"], weighting=lfnd_cfg.method.weighting,
+        auroc=auroc, lfnd_final_return=np.asarray(lfnd["lfnd_final_return"]).tolist(), groups=rows,
+        env_steps=lfnd["env_steps"], device=jax.devices()[0].device_kind, git=git_revision(),
         demo_return_clean=float(returns[~demos.noisy].mean()), demo_return_noisy=float(returns[demos.noisy].mean()),
     )

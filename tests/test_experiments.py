@@ -203,10 +203,11 @@ def test_report_names_a_file_that_is_not_a_sweep_result(tmp_path, capsys, conten
     assert err.startswith(f"error: {tmp_path / 'walker2d_ppo' / 'summary.json'}: {message}") and err.count("\n") == 1
 
 
-def test_noise_identification_at_toy_size(tmp_path, noisy_demos):
+def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, capsys):
     """LfND's averaged instance weights on a 50%-noisy cartpole set (the trainer's `demos=`) put
     the noisy trajectories' instances in the low-weight group; IL runs on each group; JSON, table
-    and figure written."""
+    and figure written. A rerun reads LfND's weights from `lfnd_weights.npz` instead of training
+    it again (same AUROCs); a rerun with other options is refused, naming the file."""
     demo_file = save_demos(noisy_demos, tmp_path / "demos.npz")
     args = ["env=cartpole", "algo=ppo", "seeds=2", "groups=2", f"out={tmp_path}"]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=1", f"demos={demo_file}"]
@@ -222,6 +223,18 @@ def test_noise_identification_at_toy_size(tmp_path, noisy_demos):
     assert all(len(g["il_final"]) == 2 for g in groups)
     assert "| 1 |" in (out / "noise_identification.md").read_text()
     assert (out / "noise_identification.png").read_bytes()[:4] == b"\x89PNG"
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("LfND trained again")
+
+    monkeypatch.setattr("experiments.weight_groups.train_seeds", no_training)
+    assert noise_id_main(args + trainer) == 0
+    assert "LfND's weights read from" in capsys.readouterr().out
+    again = json.loads((out / "noise_identification.json").read_text())
+    assert again["auroc"] == result["auroc"] and again["lfnd_final_return"] == result["lfnd_final_return"]
+    assert again["env_steps"] == result["env_steps"]
+    assert noise_id_main(["seeds=3"] + args[:2] + args[3:] + trainer) == 2
+    assert capsys.readouterr().err.startswith(f"error: {out / 'lfnd_weights.npz'}: LfND weights of another run")
 
 
 def test_instance_groups_share_one_shape():
