@@ -10,12 +10,10 @@
 #   with_experts: all, and OUT/experts/humanoidstandup/, a GPU expert + immature policies and demo
 #           set to replace the CPU-trained ones shipped (training stops SECONDS - 270 s after it
 #           starts, then evaluates; algo.policy_scale=state, as the five GPU experts).
-# Each sweep runs with deadline_s = SECONDS - 25 and eval_reserve_s = 70: its programs run in turn,
-# each with what is left after 70 s for its evaluation, so a program writes its curve (marked
-# stopped_early if the deadline ended it) before the process is killed, and once less than 140 s
-# is left the rest are not started.
-# The sweeps skip variants whose JSON is complete in OUT, so a second command with the same OUT
-# (a copy of the first's files) finishes what the first could not, with all the time for the rest.
+# The sweeps are table_cells.sh's (its sizes, deadline_s = SECONDS - 25 and eval_reserve_s = 70;
+# logs OUT/{table,trpo}/sweep_<env>_<algo>_<variants>.log). They skip variants whose JSON is
+# complete in OUT, so a second command with the same OUT (a copy of the first's files) finishes
+# what the first could not, with all the time for the rest.
 # Usage: experiments/acceptance_runs.sh SECONDS OUT [all|table|trpo|with_experts]
 # On the device tool, OUT must lie outside $OUT (which brings back 8 files, 2 folders deep at
 # most): `... 540 /tmp/acc trpo; tar czf $OUT/acc.tgz -C /tmp acc` (experiments/README.md).
@@ -41,27 +39,19 @@ esac
 [ "$T" -ge "$least" ] || { echo "$0: SECONDS must be at least $least for $part, got $T; $usage" >&2; exit 2; }
 share=$(memory_share $procs)
 mkdir -p "$out"
-export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
-sweep_sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64)
-sweep_times=(deadline_s=$((T - 25)) eval_reserve_s=70)
+export PYTHONUNBUFFERED=1
+two_shares=$(python3 -c "print(2 * $share)")
+cells="$(dirname "$0")/table_cells.sh"
 if [ "$part" = with_experts ]; then
   mkdir -p "$out/experts"
-  LFND_GPU_SHARE=$(python3 -c "print(2 * $share)") timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
+  LFND_GPU_SHARE=$two_shares timeout $((T - 5)) "$(dirname "$0")/make_demo_sets.sh" "$out/experts" humanoidstandup -- \
     size=gpu size.num_envs=16384 num_timesteps=6e7 algo.policy_scale=state time_budget_s=$((T - 270)) >"$out/experts/make.log" 2>&1 &
 fi
 if [ "$part" != trpo ]; then
-  mkdir -p "$out/table"
-  for variants in rl,il,lba,pofd lfnd_now,lfnd; do
-    timeout $((T - 15)) python3 -m experiments.sweep study=table variants=$variants env=walker2d algo=ppo seeds=3 out="$out/table" "${sweep_times[@]}" -- \
-      "${sweep_sizes[@]}" size.num_envs=1024 size.batch_size=128 >>"$out/table/sweep_${variants//,/_}.log" 2>&1 &
-  done
+  LFND_GPU_SHARE=$two_shares LFND_SEEDS=3 bash "$cells" "$T" "$out/table" walker2d:ppo:rl,il,lba,pofd walker2d:ppo:lfnd_now,lfnd &
 fi
 if [ "$part" != table ]; then
-  mkdir -p "$out/trpo"
-  for env in walker2d hopper; do
-    timeout $((T - 15)) python3 -m experiments.sweep study=table variants=rl,lfnd env=$env algo=trpo seeds=3 out="$out/trpo" "${sweep_times[@]}" -- \
-      "${sweep_sizes[@]}" size.num_envs=512 size.batch_size=64 >>"$out/trpo/sweep_$env.log" 2>&1 &
-  done
+  LFND_GPU_SHARE=$two_shares LFND_SEEDS=3 bash "$cells" "$T" "$out/trpo" walker2d:trpo:rl,lfnd hopper:trpo:rl,lfnd &
 fi
 wait_all
 exit $FAILED

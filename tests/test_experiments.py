@@ -330,3 +330,26 @@ def test_acceptance_runs_script_refuses_bad_arguments_before_starting(tmp_path, 
     out = subprocess.run(["bash", str(ROOT / "experiments" / "acceptance_runs.sh"), *args], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and message in out.stderr, (out.stdout, out.stderr)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["540", "OUT"], "usage:"),
+        (["9m", "OUT", "walker2d:ppo:rl"], "SECONDS must be a whole number of seconds, got '9m'"),
+        (["200", "OUT", "walker2d:ppo:rl"], "SECONDS must be at least 300, got 200"),
+        (["540", "OUT", "walker2d:ppo"], "cell 'walker2d:ppo' is not ENV:ALGO:VARIANTS"),
+        (["540", "OUT", "walker2d:ppo:rl:x"], "cell 'walker2d:ppo:rl:x' is not ENV:ALGO:VARIANTS"),
+        (["540", "OUT", "walker:ppo:rl"], "cell 'walker:ppo:rl': unknown env 'walker'"),
+        (["540", "OUT", "hopper:a2c:rl"], "cell 'hopper:a2c:rl': unknown algo 'a2c' (ppo or trpo)"),
+        (["540", "OUT", "hopper:trpo:rl", "hopper:trpo:il,bc"], "cell 'hopper:trpo:il,bc': unknown variant 'bc'"),
+        (["540", "OUT", "--", "size=gpu"], "usage:"),
+    ],
+)
+def test_table_cells_script_refuses_bad_arguments_before_starting(tmp_path, args, message):
+    """As acceptance_runs.sh: a misspelt cell starts none of the cells (device time is scarce):
+    exit status 2, a message naming the argument, and nothing written."""
+    args = [str(tmp_path / "out") if a == "OUT" else a for a in args]
+    out = subprocess.run(["bash", str(ROOT / "experiments" / "table_cells.sh"), *args], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and message in out.stderr, (out.stdout, out.stderr)
+    assert not (tmp_path / "out").exists()
