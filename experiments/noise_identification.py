@@ -63,7 +63,10 @@ def write(result: dict, out_dir: Path) -> str:
     stat = lambda row, k: (np.mean(row[k]), np.std(row[k]))
     lines = [
         f"# Noise identification: {result['env']}, {result['algo']}, {len(result['seeds'])} seeds, {result['env_steps']:,} env steps "
-        f"(device {result['device']}, git {result['git']})\n",
+        f"(device {result['device']}, git {result['git']}"
+        + ("" if (result["lfnd_device"], result["lfnd_git"]) == (result["device"], result["git"]) else
+           f"; LfND's weights from an earlier command: device {result['lfnd_device']}, git {result['lfnd_git']}")
+        + ")\n",
         f"AUROC of per-trajectory mean weights (clean vs noisy), per seed: {', '.join(f'{a:.2f}' for a in result['auroc'])}\n",
         "| group (low → high weight) | mean weight | noisy fraction | IL mean | IL max | IL final |",
         "|---|---|---|---|---|---|",

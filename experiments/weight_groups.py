@@ -49,8 +49,8 @@ def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int
 
 def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, seeds: int, path: Optional[Path], log=print) -> dict:
     """Step 1: each valid demo instance's weight averaged over every iteration of `seeds` LfND
-    runs (`per_seed`, [S, M] in the trainer's instance order), LfND's final eval returns and the
-    env steps. Kept in `path` (an .npz, written whole or not at all) and read back from it on a
+    runs (`per_seed`, [S, M] in the trainer's instance order), LfND's final eval returns, the
+    env steps, and the device and git revision it trained on. Kept in `path` (an .npz, written whole or not at all) and read back from it on a
     rerun with the same overrides and seeds, so a study that a command's time limit ends during
     its IL step does not train LfND again; `ConfigError` if `path` holds another run's weights."""
     overrides, lfnd_cfg, sched = runs["lfnd"]
@@ -69,12 +69,13 @@ def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, seeds: in
     valid = np.asarray(instances(demos, lfnd_cfg.env.discounting).valid)  # the trainer's layout: valid instances first
     result = dict(
         overrides=list(overrides), seeds=seeds, env_steps=sched.num_iterations * sched.env_steps_per_iter,
+        device=jax.devices()[0].device_kind, git=git_revision(),
         per_seed=(np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid],
         lfnd_final_return=np.asarray(metrics["eval"]["eval_return"])[:, -1],
     )
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {k: result[k] for k in ("overrides", "seeds", "env_steps")}
+        meta = {k: result[k] for k in ("overrides", "seeds", "env_steps", "device", "git")}
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, meta=json.dumps(meta), per_seed=result["per_seed"], lfnd_final_return=result["lfnd_final_return"])
         tmp.replace(path)
@@ -115,6 +116,6 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
     return dict(
         env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=lfnd["overrides"], weighting=lfnd_cfg.method.weighting,
         auroc=auroc, lfnd_final_return=np.asarray(lfnd["lfnd_final_return"]).tolist(), groups=rows,
-        env_steps=lfnd["env_steps"], device=jax.devices()[0].device_kind, git=git_revision(),
+        env_steps=lfnd["env_steps"], device=jax.devices()[0].device_kind, git=git_revision(), lfnd_device=lfnd["device"], lfnd_git=lfnd["git"],
         demo_return_clean=float(returns[~demos.noisy].mean()), demo_return_noisy=float(returns[demos.noisy].mean()),
     )

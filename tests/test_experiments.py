@@ -232,7 +232,7 @@ def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, ca
     assert "LfND's weights read from" in capsys.readouterr().out
     again = json.loads((out / "noise_identification.json").read_text())
     assert again["auroc"] == result["auroc"] and again["lfnd_final_return"] == result["lfnd_final_return"]
-    assert again["env_steps"] == result["env_steps"]
+    assert again["env_steps"] == result["env_steps"] and again["lfnd_git"] == result["lfnd_git"] == result["git"]
     assert noise_id_main(["seeds=3"] + args[:2] + args[3:] + trainer) == 2
     assert capsys.readouterr().err.startswith(f"error: {out / 'lfnd_weights.npz'}: LfND weights of another run")
 
@@ -314,42 +314,29 @@ def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "args, message",
+    "script, args, message",
     [
-        ([], "usage:"),
-        (["540", "OUT", "with_expert"], "unknown third argument 'with_expert'"),
-        (["9m", "OUT"], "SECONDS must be a whole number of seconds, got '9m'"),
-        (["300", "OUT"], "SECONDS must be at least 420 for all, got 300"),
-        (["200", "OUT", "trpo"], "SECONDS must be at least 300 for trpo, got 200"),
+        ("acceptance_runs.sh", [], "usage:"),
+        ("acceptance_runs.sh", ["540", "OUT", "with_expert"], "unknown third argument 'with_expert'"),
+        ("acceptance_runs.sh", ["9m", "OUT"], "SECONDS must be a whole number of seconds, got '9m'"),
+        ("acceptance_runs.sh", ["300", "OUT"], "SECONDS must be at least 420 for all, got 300"),
+        ("acceptance_runs.sh", ["200", "OUT", "trpo"], "SECONDS must be at least 300 for trpo, got 200"),
+        ("table_cells.sh", ["540", "OUT"], "usage:"),
+        ("table_cells.sh", ["540", "OUT", "--", "size=gpu"], "usage:"),
+        ("table_cells.sh", ["9m", "OUT", "walker2d:ppo:rl"], "SECONDS must be a whole number of seconds, got '9m'"),
+        ("table_cells.sh", ["200", "OUT", "walker2d:ppo:rl"], "SECONDS must be at least 300, got 200"),
+        ("table_cells.sh", ["540", "OUT", "walker2d:ppo"], "cell 'walker2d:ppo' is not ENV:ALGO:VARIANTS"),
+        ("table_cells.sh", ["540", "OUT", "walker2d:ppo:rl:x"], "cell 'walker2d:ppo:rl:x' is not ENV:ALGO:VARIANTS"),
+        ("table_cells.sh", ["540", "OUT", "walker:ppo:rl"], "cell 'walker:ppo:rl': unknown env 'walker'"),
+        ("table_cells.sh", ["540", "OUT", "hopper:a2c:rl"], "cell 'hopper:a2c:rl': unknown algo 'a2c' (ppo or trpo)"),
+        ("table_cells.sh", ["540", "OUT", "hopper:trpo:rl", "hopper:trpo:il,bc"], "cell 'hopper:trpo:il,bc': unknown variant 'bc'"),
     ],
 )
-def test_acceptance_runs_script_refuses_bad_arguments_before_starting(tmp_path, args, message):
-    """A misspelt option must not silently run the default set of GPU runs (device time is scarce):
-    exit status 2, a message naming the argument, and nothing written."""
+def test_gpu_scripts_refuse_bad_arguments_before_starting(tmp_path, script, args, message):
+    """A misspelt option or cell must not silently run GPU runs other than those meant, nor some
+    of the cells (device time is scarce): exit status 2, a message naming the argument, and
+    nothing written."""
     args = [str(tmp_path / "out") if a == "OUT" else a for a in args]
-    out = subprocess.run(["bash", str(ROOT / "experiments" / "acceptance_runs.sh"), *args], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 2 and message in out.stderr, (out.stdout, out.stderr)
-    assert not (tmp_path / "out").exists()
-
-
-@pytest.mark.parametrize(
-    "args, message",
-    [
-        (["540", "OUT"], "usage:"),
-        (["9m", "OUT", "walker2d:ppo:rl"], "SECONDS must be a whole number of seconds, got '9m'"),
-        (["200", "OUT", "walker2d:ppo:rl"], "SECONDS must be at least 300, got 200"),
-        (["540", "OUT", "walker2d:ppo"], "cell 'walker2d:ppo' is not ENV:ALGO:VARIANTS"),
-        (["540", "OUT", "walker2d:ppo:rl:x"], "cell 'walker2d:ppo:rl:x' is not ENV:ALGO:VARIANTS"),
-        (["540", "OUT", "walker:ppo:rl"], "cell 'walker:ppo:rl': unknown env 'walker'"),
-        (["540", "OUT", "hopper:a2c:rl"], "cell 'hopper:a2c:rl': unknown algo 'a2c' (ppo or trpo)"),
-        (["540", "OUT", "hopper:trpo:rl", "hopper:trpo:il,bc"], "cell 'hopper:trpo:il,bc': unknown variant 'bc'"),
-        (["540", "OUT", "--", "size=gpu"], "usage:"),
-    ],
-)
-def test_table_cells_script_refuses_bad_arguments_before_starting(tmp_path, args, message):
-    """As acceptance_runs.sh: a misspelt cell starts none of the cells (device time is scarce):
-    exit status 2, a message naming the argument, and nothing written."""
-    args = [str(tmp_path / "out") if a == "OUT" else a for a in args]
-    out = subprocess.run(["bash", str(ROOT / "experiments" / "table_cells.sh"), *args], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(["bash", str(ROOT / "experiments" / script), *args], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and message in out.stderr, (out.stdout, out.stderr)
     assert not (tmp_path / "out").exists()
