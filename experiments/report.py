@@ -6,7 +6,9 @@ paper's "Performance comparison" figures) and `DIR/report.md` with two tables in
 layout, groups as rows and variants as columns: Table 1, the mean eval return over the learning
 curve, and Table 2, the max eval return, each mean ± std over seeds; the best mean per row is
 bold, and a † marks a run that the sweep's time budget (`time_budget_s` or `deadline_s`) stopped
-before its last evaluation.
+before its last evaluation. Each group that is one of the paper's cells (`<env>_<algo>` on the
+shipped set) also gets the paper's figures beside ours (`experiments.paper_tables`), with the
+leader of each table among the variants run, the paper's and ours.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.options import STUDIES
+from experiments.paper_tables import PAPER
 
 
 def load_result(path: Path) -> dict:
@@ -65,6 +68,34 @@ def table(groups: dict[str, dict[str, dict]], stat: str) -> str:
             cells.append((f"**{cell}**" if v == best else cell) + (" †" if group[v].get("stopped_early") else ""))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def beside_the_paper(groups: dict[str, dict[str, dict]]) -> str:
+    """Markdown: for each group that is a cell of the paper's Tables 1-2, one row per variant the
+    paper has (paper mean ± std over its 5 seeds, then ours over our seeds, for both tables) and
+    each table's leader among the variants run here, in the paper and in ours; "" if none is."""
+    sections = []
+    for name, group in groups.items():
+        paper = {stat: PAPER[stat].get(name, {}) for stat in ("mean", "max")}
+        ran = [v for v in group if v in paper["mean"]]
+        if not ran:
+            continue
+        ours = {v: statistics(group[v]) for v in ran}
+        cell = lambda stat, v: f"{ours[v][stat].mean():.1f} ± {ours[v][stat].std():.1f}" + (" †" if group[v].get("stopped_early") else "")
+        lines = [f"### {name}", "", "| variant | paper mean | ours mean | paper max | ours max |", "|---|---|---|---|---|"]
+        for v in ran:
+            lines.append(
+                f"| {v} | {paper['mean'][v][0]:.2f} ± {paper['mean'][v][1]:.2f} | {cell('mean', v)} | "
+                f"{paper['max'][v][0]:.2f} ± {paper['max'][v][1]:.2f} | {cell('max', v)} |"
+            )
+        leaders = []
+        for stat, label in (("mean", "Table 1 (mean)"), ("max", "Table 2 (max)")):
+            theirs = max(ran, key=lambda v: paper[stat][v][0])
+            mine = max(ran, key=lambda v: ours[v][stat].mean())
+            leaders.append(f"{label}: paper {theirs}, ours {mine}")
+        lines += ["", f"Leader among the {len(ran)} variants run: " + "; ".join(leaders) + "."]
+        sections.append("\n".join(lines))
+    return "\n\n".join(sections)
 
 
 def plot_group(path: Path, name: str, group: dict[str, dict]) -> None:
@@ -117,6 +148,12 @@ def report(out: Path) -> str:
         + table(groups, "max")
         + "\n"
     )
+    paper = beside_the_paper(groups)
+    if paper:
+        text += (
+            "\n## Beside the paper's Tables 1-2 (its 5 seeds, 500 iterations of unstated size, MuJoCo; ours as above)\n\n"
+            + paper + "\n"
+        )
     (out / "report.md").write_text(text)
     return text
 

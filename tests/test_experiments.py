@@ -203,6 +203,26 @@ def test_report_names_a_file_that_is_not_a_sweep_result(tmp_path, capsys, conten
     assert err.startswith(f"error: {tmp_path / 'walker2d_ppo' / 'summary.json'}: {message}") and err.count("\n") == 1
 
 
+def test_report_sets_the_papers_cell_beside_ours(tmp_path):
+    """A group named as one of the paper's cells gets the paper's Tables 1-2 figures (transcribed
+    from its LaTeX) beside ours, with each table's leader among the variants run; a group that is
+    not one (a noise ratio's) gets none."""
+    for group, variants in (("walker2d_trpo", {"rl": [[100.0, 300.0], [200.0, 600.0]], "lfnd": [[50.0, 700.0], [50.0, 100.0]]}),
+                            ("walker2d_trpo_nr0.5", {"rl": [[1.0, 2.0]]})):
+        (tmp_path / group).mkdir()
+        for variant, curves in variants.items():
+            result = dict(variant=variant, eval_return=curves, env_steps=[10, 20], seeds=list(range(len(curves))), device="cpu",
+                          git="abc1234", demo_return_mean=500.0, evals_done=2, num_evals=2, stopped_early=False)
+            (tmp_path / group / f"{variant}.json").write_text(json.dumps(result))
+    text = report(tmp_path)
+    beside = text[text.index("## Beside the paper's Tables 1-2"):]
+    # ours: rl curve means 200, 400 -> 300.0 ± 100.0, maxes 300, 600 -> 450.0 ± 150.0; lfnd 375, 75 -> 225.0 ± 150.0, max 700, 100 -> 400.0 ± 300.0
+    assert "| rl | 1153.15 ± 17.25 | 300.0 ± 100.0 | 2614.80 ± 32.42 | 450.0 ± 150.0 |" in beside, beside
+    assert "| lfnd | 2139.25 ± 20.53 | 225.0 ± 150.0 | 3106.40 ± 27.44 | 400.0 ± 300.0 |" in beside, beside
+    assert "Leader among the 2 variants run: Table 1 (mean): paper lfnd, ours rl; Table 2 (max): paper lfnd, ours rl." in beside
+    assert "nr0.5" not in beside
+
+
 def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, capsys):
     """LfND's averaged instance weights on a 50%-noisy cartpole set (the trainer's `demos=`) put
     the noisy trajectories' instances in the low-weight group; IL runs on each group; JSON, table
