@@ -37,10 +37,9 @@ case "$T" in
   '' | *[!0-9]*) echo "$0: SECONDS must be a whole number of seconds, got '$T'; $usage" >&2; exit 2 ;;
 esac
 [ "$T" -ge "$least" ] || { echo "$0: SECONDS must be at least $least for $part, got $T; $usage" >&2; exit 2; }
-share=$(memory_share $procs)
+two_shares=$(memory_share $((procs / 2)))
 mkdir -p "$out"
 export PYTHONUNBUFFERED=1
-two_shares=$(python3 -c "print(2 * $share)")
 cells="$(dirname "$0")/table_cells.sh"
 if [ "$part" = with_experts ]; then
   mkdir -p "$out/experts"

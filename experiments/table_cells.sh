@@ -27,12 +27,15 @@ case "$T" in
 esac
 [ "$T" -ge 300 ] || { echo "$0: SECONDS must be at least 300, got $T; $usage" >&2; exit 2; }
 [ ${#cells[@]} -ge 1 ] || { echo "$usage" >&2; exit 2; }
-envs=" halfcheetah hopper humanoid humanoidstandup inverted_pendulum walker2d "
-methods=" rl lfnd_now il lba pofd lfnd "
+shipped="$(dirname "$0")/../lfnd_jax/data/demos"  # a table sweep trains on the env's shipped set
+methods=" rl lfnd_now il lba pofd lfnd "  # experiments/options.py's STUDIES["table"]
 for cell in "${cells[@]}"; do
   IFS=: read -r env algo variants extra <<<"$cell"
   [ -n "$variants" ] && [ -z "$extra" ] || { echo "$0: cell '$cell' is not ENV:ALGO:VARIANTS; $usage" >&2; exit 2; }
-  [[ $envs == *" $env "* ]] || { echo "$0: cell '$cell': unknown env '$env' (one of:$envs)" >&2; exit 2; }
+  [ -n "$env" ] && [ -f "$shipped/$env.npz" ] || {
+    echo "$0: cell '$cell': unknown env '$env' (one with a shipped set in $shipped: $(cd "$shipped" && ls *.npz | sed 's/\.npz$//' | paste -sd ' ' -))" >&2
+    exit 2
+  }
   case "$algo" in ppo | trpo) ;; *) echo "$0: cell '$cell': unknown algo '$algo' (ppo or trpo)" >&2; exit 2 ;; esac
   for v in ${variants//,/ }; do
     [[ $methods == *" $v "* ]] || { echo "$0: cell '$cell': unknown variant '$v' (of:$methods)" >&2; exit 2; }

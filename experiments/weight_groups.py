@@ -47,40 +47,38 @@ def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int
     return out
 
 
-def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, seeds: int, path: Optional[Path], log=print) -> dict:
-    """Step 1: each valid demo instance's weight averaged over every iteration of `seeds` LfND
-    runs (`per_seed`, [S, M] in the trainer's instance order), LfND's final eval returns, the
-    env steps, and the device and git revision it trained on. Kept in `path` (an .npz, written whole or not at all) and read back from it on a
-    rerun with the same overrides and seeds, so a study that a command's time limit ends during
-    its IL step does not train LfND again; `ConfigError` if `path` holds another run's weights."""
+def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, valid: np.ndarray, seeds: int, path: Optional[Path], log=print) -> dict:
+    """Step 1: each valid demo instance's weight (`valid`: the trainer's instance mask) averaged
+    over every iteration of `seeds` LfND runs (`per_seed`, [S, M] in the trainer's instance
+    order), LfND's final eval returns, the env steps, and the device and git revision it trained
+    on. Kept in `path` (an .npz, written whole or not at all) and read back from it on a rerun
+    with the same overrides and seeds, so a study that a command's time limit ends during its IL
+    step does not train LfND again; `ConfigError` if `path` holds another run's weights."""
     overrides, lfnd_cfg, sched = runs["lfnd"]
     if path is not None and path.exists():
         with np.load(path) as f:
-            stored = dict(meta=json.loads(str(f["meta"])), per_seed=f["per_seed"], lfnd_final_return=f["lfnd_final_return"])
-        wanted = dict(overrides=list(overrides), seeds=seeds)
-        if {k: stored["meta"].get(k) for k in wanted} != wanted:
+            meta, per_seed, final = json.loads(str(f["meta"])), f["per_seed"], f["lfnd_final_return"]
+        if (meta.get("overrides"), meta.get("seeds")) != (list(overrides), seeds):
             raise config_lib.ConfigError(
-                f"{path}: LfND weights of another run (overrides {stored['meta'].get('overrides')}, seeds {stored['meta'].get('seeds')}; "
-                f"this one: {wanted['overrides']}, seeds {seeds}); delete it or choose another out="
+                f"{path}: LfND weights of another run (overrides {meta.get('overrides')}, seeds {meta.get('seeds')}; "
+                f"this one: {list(overrides)}, seeds {seeds}); delete it or choose another out="
             )
         log(f"LfND's weights read from {path} (trained before), not trained again")
-        return dict(stored["meta"], per_seed=stored["per_seed"], lfnd_final_return=stored["lfnd_final_return"])
+        return dict(meta, per_seed=per_seed, lfnd_final_return=final)
     state, metrics = train_seeds(lfnd_cfg, env, demos, seeds)
-    valid = np.asarray(instances(demos, lfnd_cfg.env.discounting).valid)  # the trainer's layout: valid instances first
-    result = dict(
+    meta = dict(
         overrides=list(overrides), seeds=seeds, env_steps=sched.num_iterations * sched.env_steps_per_iter,
         device=jax.devices()[0].device_kind, git=git_revision(),
-        per_seed=(np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid],
-        lfnd_final_return=np.asarray(metrics["eval"]["eval_return"])[:, -1],
     )
+    per_seed = (np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid]
+    final = np.asarray(metrics["eval"]["eval_return"])[:, -1]
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {k: result[k] for k in ("overrides", "seeds", "env_steps", "device", "git")}
         tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(tmp, meta=json.dumps(meta), per_seed=result["per_seed"], lfnd_final_return=result["lfnd_final_return"])
+        np.savez(tmp, meta=json.dumps(meta), per_seed=per_seed, lfnd_final_return=final)
         tmp.replace(path)
         log(f"LfND's weights written to {path}")
-    return result
+    return dict(meta, per_seed=per_seed, lfnd_final_return=final)
 
 
 def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=print, weights_path: Optional[Path] = None) -> dict:
@@ -95,10 +93,11 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
     if demos.noisy is None:
         raise DemoError(f"the {env_name} set has no `noisy` flags: nothing to identify")
 
-    lfnd = lfnd_weights(runs, env, demos, seeds, weights_path, log)
+    inst = instances(demos, lfnd_cfg.env.discounting)  # the trainer's layout: valid instances first, then padding
+    valid = np.asarray(inst.valid)
+    lfnd = lfnd_weights(runs, env, demos, valid, seeds, weights_path, log)
     per_seed = lfnd["per_seed"]  # [S, M]
-    inst = instances(demos, lfnd_cfg.env.discounting)
-    traj_index = np.asarray(inst.traj_index)[np.asarray(inst.valid)]
+    traj_index = np.asarray(inst.traj_index)[valid]
     auroc = [
         float(weighting.auroc(weighting.trajectory_means(jnp.asarray(w), traj_index, demos.num_trajectories), ~demos.noisy))
         for w in per_seed
