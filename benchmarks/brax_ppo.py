@@ -49,13 +49,14 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
 import platform
 import sys
 import time
 import traceback
 from collections.abc import Sequence
 from typing import Any, Callable, Dict, List, Optional
+
+from lfnd_jax.files import write_atomic
 
 # ---------------------------------------------------------------------------------------
 # Settings
@@ -683,13 +684,7 @@ def summary_line(r: Dict[str, Any]) -> str:
 def _write(path: Optional[str], result: Dict[str, Any]) -> None:
     if not path:
         return
-    d = os.path.dirname(os.path.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(_to_jsonable(result), f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(_to_jsonable(result), indent=2) + "\n")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

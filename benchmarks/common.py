@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
+from lfnd_jax.files import write_atomic
 from lfnd_jax.provenance import git_revision
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -317,10 +318,7 @@ def jsonable(v: Any) -> Any:
 
 
 def write_json(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(jsonable(obj), indent=1) + "\n")
-    tmp.replace(path)
+    write_atomic(path, json.dumps(jsonable(obj), indent=1) + "\n")
 
 
 def save_progress(s: dict, name: str, result: dict, running: str) -> None:

@@ -26,6 +26,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
 from lfnd_jax.demos import POLICY_DIR, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
+from lfnd_jax.files import write_atomic
 from lfnd_jax.host_loop import train_return_text
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import make_trainer
@@ -358,10 +359,7 @@ def sweep_groups(
                 demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
                 demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None,
             )
-            path = g.dir / f"{name}.json"
-            tmp = path.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(result))
-            tmp.replace(path)
+            write_atomic(g.dir / f"{name}.json", json.dumps(result))
             final = np.asarray(result["eval_return"])[:, -1]
             stopped = (
                 f"; stopped by its training budget ({budget:.3g} s) after {result['evals_done']} of {result['num_evals']} evaluations"

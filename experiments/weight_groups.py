@@ -8,6 +8,7 @@ options are checked.
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Optional
@@ -22,6 +23,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax import weighting
 from lfnd_jax.demos import DemoError, Demonstrations, instances, load_demos
 from lfnd_jax.envs import make_env
+from lfnd_jax.files import write_atomic
 from lfnd_jax.provenance import git_revision
 
 
@@ -73,10 +75,9 @@ def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, valid: np
     per_seed = (np.asarray(state.demo_weight_sum) / np.asarray(state.iteration)[:, None])[:, valid]
     final = np.asarray(metrics["eval"]["eval_return"])[:, -1]
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(tmp, meta=json.dumps(meta), per_seed=per_seed, lfnd_final_return=final)
-        tmp.replace(path)
+        data = io.BytesIO()
+        np.savez(data, meta=json.dumps(meta), per_seed=per_seed, lfnd_final_return=final)
+        write_atomic(path, data.getvalue())
         log(f"LfND's weights written to {path}")
     return dict(meta, per_seed=per_seed, lfnd_final_return=final)
 

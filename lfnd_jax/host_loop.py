@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -31,6 +32,7 @@ from lfnd_jax import checkpoint, guard, parallel, program_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import Demonstrations, load_demos
 from lfnd_jax.envs import make_env
+from lfnd_jax.files import write_atomic
 from lfnd_jax.policy_io import save_policy
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import Trainer, TrainState, make_trainer
@@ -240,9 +242,7 @@ def run(
         if primary:
             run_dir.mkdir(parents=True, exist_ok=True)
         if primary and not resume:
-            tmp = run_dir / "config.yaml.tmp"
-            tmp.write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
-            tmp.replace(run_dir / "config.yaml")
+            write_atomic(run_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.structured(cfg)))
         if cfg.checkpoint_every or checkpoint.directory(run_dir).is_dir():
             mngr = checkpoint.manager(run_dir, cfg.keep_checkpoints)
         latest = None if mngr is None or not resume else mngr.latest_step()
@@ -265,9 +265,9 @@ def run(
         if writer is not None:
             writer.close()
     if files_dir is not None:
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+        write_atomic(run_dir / "summary.json", json.dumps(summary, indent=1))
         payload = {"params": state.params, "normalizer": state.normalizer}
-        (run_dir / "final_params.msgpack").write_bytes(serialization.to_bytes(jax.device_get(payload)))
+        write_atomic(run_dir / "final_params.msgpack", serialization.to_bytes(jax.device_get(payload)))
         evals = summary["evals"]
         meta = policy_meta(summary, env_steps=summary["env_steps"], eval_return=evals[-1]["eval_return"])
         save_policy(run_dir / "final_policy.msgpack", state.params.policy, state.normalizer, meta)
@@ -424,9 +424,8 @@ def _loop(
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        writer.writeheader()
-        writer.writerows(rows)
-    tmp.replace(path)
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=list(rows[0].keys()))
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomic(path, text.getvalue())

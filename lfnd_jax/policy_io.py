@@ -19,6 +19,7 @@ from flax import serialization
 from lfnd_jax import normalize as norm
 from lfnd_jax.demos import DemoError
 from lfnd_jax.distributions import loc_scale, sample
+from lfnd_jax.files import write_atomic
 from lfnd_jax.networks import MLP, policy_mlp
 
 
@@ -49,17 +50,12 @@ def save_policy(path: Union[str, Path], policy_params: dict, normalizer: norm.Ru
     for key in ("obs_size", "action_size", "hidden_sizes"):
         if key not in meta:
             raise ValueError(f"policy meta needs '{key}'")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "policy": jax.device_get(policy_params),
         "normalizer": serialization.to_state_dict(jax.device_get(normalizer)),
         "meta": json.dumps(meta),
     }
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_bytes(serialization.msgpack_serialize(payload))
-    tmp.replace(path)
-    return path
+    return write_atomic(path, serialization.msgpack_serialize(payload))
 
 
 def load_policy(path: Union[str, Path]) -> Policy:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib.metadata
-import os
 import pickle
 import warnings
 from pathlib import Path
@@ -29,6 +28,8 @@ from typing import Any, Callable, Optional
 
 import jax
 from jax import export
+
+from lfnd_jax.files import write_atomic
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _LIBRARIES = ("jax", "jaxlib", "brax", "mujoco", "mujoco-mjx", "flax", "optax")
@@ -99,10 +100,7 @@ class ProgramCache:
             return
         try:
             payload = pickle.dumps({"exported": bytes(exported.serialize()), "out_tree": out_tree})
-            self.directory.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
-            tmp.write_bytes(payload)
-            tmp.replace(path)
+            write_atomic(path, payload)
         except Exception as err:  # a read-only cache, an unpicklable result tree: the run goes on uncached
             warnings.warn(f"could not store the program {path} ({type(err).__name__}: {err})", stacklevel=3)
 

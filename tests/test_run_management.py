@@ -223,3 +223,22 @@ def test_guard_names_the_first_nonfinite_quantity():
     bad_loss = dict(metrics, loss_value=jnp.asarray(jnp.nan))
     assert guard.describe(code(bad_loss, good, nan, good), bad_loss) == "loss_value"
     assert guard.quantities(metrics)[:2] == ("loss_total", "loss_value")
+
+
+def test_write_atomic_leaves_the_old_file_whole_when_a_write_fails(tmp_path, monkeypatch):
+    """A crash between writing and renaming keeps the previous result and leaves no temporary."""
+    from lfnd_jax.files import write_atomic
+
+    path = write_atomic(tmp_path / "sub" / "result.json", '{"done": 1}')
+    assert path.read_text() == '{"done": 1}'
+    write_atomic(path, b"\x00\x01")
+    assert path.read_bytes() == b"\x00\x01"
+
+    def crash(self, target):
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(Path, "replace", crash)
+    with pytest.raises(OSError, match="disk gone"):
+        write_atomic(path, "partial")
+    assert path.read_bytes() == b"\x00\x01"
+    assert sorted(p.name for p in path.parent.iterdir()) == ["result.json"]

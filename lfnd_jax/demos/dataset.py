@@ -9,6 +9,7 @@ in [-1, 1], `rewards [N,T]`, `lengths [N]`, `noisy [N]` (ground truth, for repor
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Callable, Optional, Sequence, Union
@@ -19,6 +20,7 @@ import numpy as np
 from flax import struct
 
 from lfnd_jax.demos import DemoError, demo_file
+from lfnd_jax.files import write_atomic
 
 REQUIRED = ("observations", "actions", "rewards", "lengths")
 
@@ -203,8 +205,6 @@ def collect(
 
 def save_demos(demos: Demonstrations, path: Union[str, Path]) -> Path:
     """Write a set as a compressed `.npz` in the documented format."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = dict(
         observations=demos.observations,
         actions=demos.actions,
@@ -214,8 +214,9 @@ def save_demos(demos: Demonstrations, path: Union[str, Path]) -> Path:
     )
     if demos.noisy is not None:
         arrays["noisy"] = demos.noisy
-    np.savez_compressed(path, **arrays)
-    return path
+    data = io.BytesIO()
+    np.savez_compressed(data, **arrays)
+    return write_atomic(path, data.getvalue())
 
 
 def load_demos(

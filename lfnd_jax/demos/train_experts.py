@@ -37,6 +37,7 @@ from lfnd_jax import compile_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import POLICY_DIR, DemoError
 from lfnd_jax.envs import make_env
+from lfnd_jax.files import write_atomic
 from lfnd_jax.policy_io import save_policy
 from lfnd_jax.host_loop import mean_train_return, plot_curve, policy_meta, run_identity, train_return_text
 from lfnd_jax.trainer import make_trainer
@@ -119,7 +120,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
         untrained=untrained_eval,
         snapshots=chunks,
     )
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_atomic(run_dir / "summary.json", json.dumps(summary, indent=1))
     plot_curve(
         run_dir / "learning_curve.png",
         np.array([c["env_steps"] for c in chunks]),
