@@ -28,7 +28,7 @@ esac
 [ "$T" -ge 300 ] || { echo "$0: SECONDS must be at least 300, got $T; $usage" >&2; exit 2; }
 [ ${#cells[@]} -ge 1 ] || { echo "$usage" >&2; exit 2; }
 shipped="$(dirname "$0")/../lfnd_jax/data/demos"  # a table sweep trains on the env's shipped set
-methods=" rl lfnd_now il lba pofd lfnd "  # experiments/options.py's STUDIES["table"]
+methods=" rl lfnd_now il lba pofd lfnd "  # experiments/options.py's STUDIES["table"] (a test checks they agree)
 for cell in "${cells[@]}"; do
   IFS=: read -r env algo variants extra <<<"$cell"
   [ -n "$variants" ] && [ -z "$extra" ] || { echo "$0: cell '$cell' is not ENV:ALGO:VARIANTS; $usage" >&2; exit 2; }

@@ -360,3 +360,13 @@ def test_gpu_scripts_refuse_bad_arguments_before_starting(tmp_path, script, args
     out = subprocess.run(["bash", str(ROOT / "experiments" / script), *args], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and message in out.stderr, (out.stdout, out.stderr)
     assert not (tmp_path / "out").exists()
+
+
+def test_table_cells_knows_the_table_studys_variants():
+    """`table_cells.sh` checks variants before any Python starts, from a list of its own: it must
+    be `STUDIES["table"]`'s, or a cell would be refused (or passed) wrongly."""
+    from experiments.options import STUDIES
+
+    text = (ROOT / "experiments" / "table_cells.sh").read_text()
+    line = next(x for x in text.splitlines() if x.startswith("methods="))
+    assert line.split('"')[1].split() == list(STUDIES["table"])
