@@ -52,6 +52,13 @@ def statistics(result: dict) -> dict[str, np.ndarray]:
     return dict(mean=curves.mean(axis=1), max=curves.max(axis=1), final=curves[:, -1])
 
 
+def seed_cell(values: np.ndarray, result: dict, bold: bool = False) -> str:
+    """`mean ± std` of per-seed `values` (bold for a row's best), then † if the sweep's time
+    budget stopped `result`'s run before its last evaluation."""
+    cell = f"{values.mean():.1f} ± {values.std():.1f}"
+    return (f"**{cell}**" if bold else cell) + (" †" if result.get("stopped_early") else "")
+
+
 def table(groups: dict[str, dict[str, dict]], stat: str) -> str:
     """Markdown: one row per group, one column per variant, `mean ± std` over seeds."""
     variants = list(dict.fromkeys(v for g in groups.values() for v in g))
@@ -64,8 +71,7 @@ def table(groups: dict[str, dict[str, dict]], stat: str) -> str:
             if v not in values:
                 cells.append("–")
                 continue
-            cell = f"{values[v].mean():.1f} ± {values[v].std():.1f}"
-            cells.append((f"**{cell}**" if v == best else cell) + (" †" if group[v].get("stopped_early") else ""))
+            cells.append(seed_cell(values[v], group[v], bold=v == best))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -81,12 +87,11 @@ def beside_the_paper(groups: dict[str, dict[str, dict]]) -> str:
         if not ran:
             continue
         ours = {v: statistics(group[v]) for v in ran}
-        cell = lambda stat, v: f"{ours[v][stat].mean():.1f} ± {ours[v][stat].std():.1f}" + (" †" if group[v].get("stopped_early") else "")
         lines = [f"### {name}", "", "| variant | paper mean | ours mean | paper max | ours max |", "|---|---|---|---|---|"]
         for v in ran:
             lines.append(
-                f"| {v} | {paper['mean'][v][0]:.2f} ± {paper['mean'][v][1]:.2f} | {cell('mean', v)} | "
-                f"{paper['max'][v][0]:.2f} ± {paper['max'][v][1]:.2f} | {cell('max', v)} |"
+                f"| {v} | {paper['mean'][v][0]:.2f} ± {paper['mean'][v][1]:.2f} | {seed_cell(ours[v]['mean'], group[v])} | "
+                f"{paper['max'][v][0]:.2f} ± {paper['max'][v][1]:.2f} | {seed_cell(ours[v]['max'], group[v])} |"
             )
         leaders = []
         for stat, label in (("mean", "Table 1 (mean)"), ("max", "Table 2 (max)")):
