@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from experiments import partial
 from experiments.options import SweepConfig, Variant
 from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
@@ -155,28 +156,37 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
 
 class Run(NamedTuple):
     """What `run_program` returns: final states (on the device) and metrics (on the host) as
-    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done), and its timings."""
+    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done), the policy
+    snapshots evaluated (stacked on axis 2, on the host), and its timings."""
 
     states: Any
     metrics: dict
     evals_done: int
-    train_seconds: float  # the chunks (compile excluded)
+    train_seconds: float  # the chunks (compile excluded), those of the run continued included
     eval_seconds: float
+    snapshots: Any
+    evals_before: int  # evaluations done by the run it continued (`start`), else 0
 
 
 def run_program(
-    compiled: Compiled, prog: Program, time_budget_s: Optional[float] = None, progress: Optional[Callable[[int, float, dict], None]] = None
+    compiled: Compiled, prog: Program, time_budget_s: Optional[float] = None, progress: Optional[Callable[[int, float, dict], None]] = None,
+    start: Optional[partial.Saved] = None,
 ) -> Run:
-    """`init`, then `chunk` once per evaluation, each followed by `progress(evaluations done,
-    training seconds so far, the chunk's iteration metrics)`; no chunk starts once the chunks
-    have taken `time_budget_s` (the first always runs). Then every snapshot is evaluated in one
+    """`init` (or the states of `start`, a run stopped earlier, whose chunks are not run again),
+    then `chunk` once per evaluation, each followed by `progress(evaluations done, training
+    seconds so far, the chunk's iteration metrics)`; no chunk starts once this call's chunks
+    have taken `time_budget_s` (its first always runs). Then every snapshot is evaluated in one
     call (padded with the last to the compiled `num_evals`): on a GPU an evaluation is up to an
     episode of sequential env steps, so evaluating each chunk's policy on its own would cost an
     episode per evaluation (`Trainer.train`)."""
-    states = compiled.init(*prog.args)
-    per_iter, snapshots, train_seconds = [], [], 0.0
-    for e in range(prog.num_evals):
-        if e > 0 and time_budget_s is not None and train_seconds >= time_budget_s:
+    if start is None:
+        states, per_iter, snapshots, before_s = compiled.init(*prog.args), [], [], 0.0
+    else:
+        states, per_iter, before_s = jax.device_put(start.states), [start.iteration], start.train_seconds
+        snapshots = [jax.tree.map(lambda x: x[:, :, e], start.snapshots) for e in range(start.evals_done)]
+    first, train_seconds = len(snapshots), 0.0
+    for e in range(first, prog.num_evals):
+        if e > first and time_budget_s is not None and train_seconds >= time_budget_s:
             break
         t = time.time()
         states, (metrics, snapshot) = compiled.chunk(states, prog.demos)
@@ -185,7 +195,7 @@ def run_program(
         per_iter.append(metrics)
         snapshots.append(snapshot)
         if progress is not None:
-            progress(e + 1, train_seconds, metrics)
+            progress(e + 1, before_s + train_seconds, metrics)
     done = len(snapshots)
     t = time.time()
     padded = snapshots + [snapshots[-1]] * (prog.num_evals - done)
@@ -195,7 +205,8 @@ def run_program(
         "iteration": jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter),
         "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations),
     }
-    return Run(states, metrics, done, train_seconds, eval_seconds)
+    stacked = jax.tree.map(lambda *x: np.stack(x, axis=2), *snapshots)
+    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, stacked, first)
 
 
 def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
@@ -235,14 +246,16 @@ def progress_printer(label: str, sched, runs: int, log=print) -> Callable[[int, 
 
 def run_variant(
     compiled: Compiled, prog: Program, sched, num_sets: int, seeds: int, time_budget_s: Optional[float] = None,
-    progress: Optional[Callable[[int, float, dict], None]] = None,
-) -> list[dict]:
-    """Run one variant's compiled `program` (all seeds on every set; `run_program`); per set,
-    curves as lists [seed][evaluation]. `seconds` is the whole run, compile excluded; `sps` the
-    training env steps per second over all the program's runs; `stopped_early` says that the
-    time budget ended it after `evals_done` of `num_evals` evaluations."""
+    progress: Optional[Callable[[int, float, dict], None]] = None, start: Optional[partial.Saved] = None,
+) -> tuple[list[dict], Run]:
+    """Run one variant's compiled `program` (all seeds on every set; `run_program`, continuing
+    `start` if given): per set, curves as lists [seed][evaluation]; and the `Run`. `seconds` is
+    this call, compile excluded; `train_seconds` and `sps` (training env steps per second over
+    all the program's runs) count the chunks of the run it continued too, `evals_before` its
+    evaluations; `stopped_early` says that the time budget ended it after `evals_done` of
+    `num_evals` evaluations."""
     t = time.time()
-    run = run_program(compiled, prog, time_budget_s, progress)
+    run = run_program(compiled, prog, time_budget_s, progress, start)
     seconds = time.time() - t
     done, steps_per_chunk = run.evals_done, sched.iters_per_eval * sched.env_steps_per_iter
     per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, done, sched.iters_per_eval))
@@ -262,11 +275,12 @@ def run_variant(
             env_steps_per_iter=sched.env_steps_per_iter,
             num_iterations=sched.num_iterations,
             evals_done=done,
+            evals_before=run.evals_before,
             num_evals=sched.num_evals,
             stopped_early=done < sched.num_evals,
             time_budget_s=time_budget_s,
         ))
-    return results
+    return results, run
 
 
 def program_budget(
@@ -274,10 +288,11 @@ def program_budget(
 ) -> tuple[bool, Optional[float]]:
     """(start the next program?, its training seconds or None for no limit): `time_budget_s`, and
     with a wall-clock `deadline` at most what is left of it after the program's `eval_reserve_s`.
-    The programs run one after another and one cut short is trained again from the start on a
-    rerun, so each is given all that is left rather than an even share that none might finish
-    in; once less than twice `eval_reserve_s` is left, no program starts (a first chunk and an
-    evaluation would be spent on a curve the rerun replaces)."""
+    The programs run one after another, so each is given all that is left rather than an even
+    share that none might finish in; one cut short continues on a rerun (`experiments.partial`),
+    but its evaluation of every snapshot is done again there, so once less than twice
+    `eval_reserve_s` is left no program starts (it would be spent mostly on an evaluation that
+    the rerun replaces)."""
     if deadline is None:
         return True, time_budget_s
     left = deadline - now - eval_reserve_s
@@ -303,7 +318,8 @@ def sweep_groups(
     trains the sets whose file is missing in one program (without demos, `rl`, trains once and
     its result is written to each), shared with the variants that differ from it only in their
     weighting (`merge_weightings`). `cfg.deadline_s` counts from `started` (default: now);
-    `program_budget` gives each program its time, or none. Returns the directories."""
+    `program_budget` gives each program its time, or none; a program it stops is saved and
+    continued by the next sweep (`experiments.partial`). Returns the directories."""
     deadline = None if cfg.deadline_s is None else (time.time() if started is None else started) + cfg.deadline_s
     _, first_cfg, first_sched = next(iter(variants.values()))
     env = make_env(cfg.env, first_cfg.env.backend)
@@ -322,7 +338,7 @@ def sweep_groups(
                 log(f"{g.name}/{name}: done before, skipped")
             else:
                 if before is not None:
-                    log(f"{g.name}/{name}: stopped early before ({before['evals_done']} of {before['num_evals']} evaluations), trained again")
+                    log(f"{g.name}/{name}: stopped early before ({before['evals_done']} of {before['num_evals']} evaluations)")
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
     plans = []
@@ -347,8 +363,18 @@ def sweep_groups(
         if not start:
             log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x eval_reserve_s)")
             continue
+        saved_at = partial.location(runs[0][1].dir, partial.fingerprint(
+            program_key(variants[runs[0][0]].train_cfg), [(name, g.name) for name, g in runs], cfg.seeds, f"{cfg.policies}:{cfg.demo_seed}",
+        ))
+        start = partial.load(saved_at, fn, log)
+        if start is not None:
+            log(f"{label}: continues after evaluation {start.evals_done} of {sched.num_evals} ({saved_at})")
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
-        results = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress)
+        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, start)
+        if run.evals_done < sched.num_evals:
+            partial.save(saved_at, label, run)
+        else:
+            partial.remove(saved_at)
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(

@@ -27,7 +27,8 @@ they should cost little more than one variant (not yet timed on a GPU); 0: one p
 variant), `time_budget_s` (each program's training seconds, compile and evaluation excluded:
 no chunk of `iters_per_eval` iterations starts after it, so a sweep ends inside a time limit
 such as a device command's; the curve so far is evaluated and written with `stopped_early`, the
-report marks it with †, and a rerun trains that variant again), `deadline_s` (the sweep's wall
+report marks it with †, and a rerun continues it from the states it stopped with, saved beside
+its results in `.partial/` (`experiments.partial`: same curves as a run through), `deadline_s` (the sweep's wall
 seconds from its start, compile included: the programs run one after another, each with what is
 left of it after `eval_reserve_s`, default 60, for its evaluation (with `time_budget_s` too, the
 smaller of the two), and once less than twice `eval_reserve_s` is left the rest are not started

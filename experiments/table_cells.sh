@@ -10,8 +10,11 @@
 # runs with deadline_s = SECONDS - 25 and eval_reserve_s = 70: its programs run in turn, each with
 # what is left after 70 s for its evaluation, so a program writes its curve (marked stopped_early
 # if the deadline ended it) before the process is killed, and once less than 140 s is left the
-# rest are not started. The sweeps skip variants whose JSON is complete in OUT, so a second
-# command with the same OUT (a copy of the first's files) finishes what the first could not.
+# rest are not started. The sweeps skip variants whose JSON is complete in OUT and continue a
+# program stopped early from its states in OUT/<env>_<algo>/.partial (experiments.partial), so a
+# second command with the same OUT (on the same machine, or a copy of the first's files) finishes
+# what the first could not. The .partial folders hold every env's state (tens of MB at these
+# sizes): leave them out of what comes back (`tar --exclude=.partial`).
 # Overrides after `--` go to every cell's trainer (after the sizes above, so they win).
 # Usage: experiments/table_cells.sh SECONDS OUT CELL [CELL ...] [-- TRAINER_OVERRIDES]
 set -u

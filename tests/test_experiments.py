@@ -15,7 +15,8 @@ from fresh_main import run_main
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved
-from experiments.programs import mean_per_eval, program_budget
+from experiments import partial
+from experiments.programs import compile_all, mean_per_eval, program, program_budget, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -127,6 +128,31 @@ def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module
     assert not list(tmp_path.iterdir())
 
 
+def test_a_program_continued_from_its_partial_matches_one_run_through(tmp_path):
+    """Stopped after its first of 3 evaluations by a time budget, saved (`experiments.partial`)
+    and continued from the saved states, a program's curves, iteration metrics and final states
+    are bit for bit those of the same compiled program run through; a partial that does not fit
+    the program (here: saved from a 2-seed program) is reported and not used."""
+    cfg, _ = resolved(["env=cartpole", "algo=ppo", "method=rl", "size=tiny", "num_timesteps=3840", "size.num_evals=3"])
+    env = make_env("cartpole")
+    prog = program(cfg, env, None, 1)
+    compiled = compile_all([prog], 1)[0]
+    through = run_program(compiled, prog)
+    stopped = run_program(compiled, prog, time_budget_s=1e-9)
+    assert (stopped.evals_done, through.evals_done) == (1, 3)
+    partial.save(tmp_path / "p", "cartpole", stopped)
+    saved = partial.load(tmp_path / "p", compiled)
+    assert (saved.evals_done, saved.train_seconds) == (1, stopped.train_seconds)
+    continued = run_program(compiled, prog, start=saved)
+    assert (continued.evals_done, continued.evals_before) == (3, 1)
+    for a, b in ((through.metrics, continued.metrics), (jax.device_get(through.states), jax.device_get(continued.states))):
+        jax.tree.map(np.testing.assert_array_equal, a, b)
+    two_seeds = program(cfg, env, None, 2)
+    messages = []
+    assert partial.load(tmp_path / "p", compile_all([two_seeds], 1)[0], messages.append) is None
+    assert len(messages) == 1 and "not continued, trained from the start (checkpoint" in messages[0], messages
+
+
 def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
     """Hand-computed: 300 s left, 60 s kept back for the evaluation -> 240 s of training; capped
     by time_budget_s; 119 s left (< 2 x 60) -> not started; no deadline -> time_budget_s as given."""
@@ -140,7 +166,8 @@ def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
     0.2 from the shipped pendulum policies on the cartpole: a deadline too close to start them
-    starts none; a time budget stops every program after its first chunk, and the report marks those runs; the rerun trains them again with a
+    starts none; a time budget stops every program after its first chunk, and the report marks
+    those runs; the rerun continues them from their saved states (`experiments.partial`), with a
     progress line per evaluation; the two LfND weightings train in one program, and each one's
     curves are a single-config `make_train_fn` run's; a rerun skips what is done; the report has
     both tables and the figure."""
@@ -158,10 +185,12 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert stopped["stopped_early"] and (stopped["evals_done"], stopped["num_evals"]) == (1, 2)
     assert np.asarray(stopped["eval_return"]).shape == (2, 1) and stopped["env_steps"] == [1280]
     assert "cartpole_ppo_nr0.2/log 1,280 (1 of 2 evaluations)" in report(tmp_path)
+    assert len(list((group / ".partial").iterdir())) == 2  # the two programs' states, for the rerun
     assert sweep_main(args + trainer) == 0
     out = capsys.readouterr().out
-    assert out.count("stopped early before (1 of 2 evaluations), trained again") == 3, out
-    assert "compiled 2 program(s)" in out
+    assert out.count("stopped early before (1 of 2 evaluations)") == 3, out
+    assert out.count("continues after evaluation 1 of 2") == 2 and "[1/2]" not in out, out
+    assert "compiled 2 program(s)" in out and not list((group / ".partial").iterdir())
     assert "cartpole_ppo_nr0.2/linear10+log: [2/2] 2,560 steps per run |" in out and "SPS over 4 runs" in out, out
     demos = load_demos(group / "demos_nr0.2_seed0.npz")
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 2

@@ -1,0 +1,93 @@
+"""A sweep program stopped by its time budget, kept so that the next command continues it.
+
+A program (`programs.Program`) that its `time_budget_s` or the sweep's `deadline_s` stops after
+k of its evaluations writes its curves so far (marked `stopped_early`) and, beside them,
+everything the rest of its training needs: the [set, seed]-batched train states after chunk k
+(parameters, optimiser states, normaliser, env states, PRNG keys, iteration counter), the
+iteration metrics and the k policy snapshots. They go into `GROUP_DIR/.partial/<fingerprint>/`
+as an orbax checkpoint (`lfnd_jax.checkpoint`: written to a temporary folder and renamed, so a
+killed process leaves the last whole one). A later sweep with the same program, the same runs
+in it and the same code (git revision) restores them and trains chunks k+1, ... only: a chunk
+is a pure function of the states, so the curves are those of an uninterrupted run. A program
+that finishes removes its partial. The folder is hidden from the reports (they read a group's
+`*.json`), and it can be large (every env's state): leave it out of archives of results
+(`tar --exclude=.partial`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+from typing import Any, NamedTuple, Optional, Sequence
+
+import jax
+
+from lfnd_jax import checkpoint
+from lfnd_jax.config import ConfigError
+from lfnd_jax.provenance import git_revision
+
+DIR = ".partial"
+
+
+def fingerprint(program_key: str, runs: Sequence[tuple[str, str]], seeds: int, demo_source: str) -> str:
+    """What a partial must match to be continued: the program's config (`programs.program_key`),
+    its (variant, group) runs in order, the seeds, where the demo sets came from and the code."""
+    text = json.dumps([program_key, [list(r) for r in runs], seeds, demo_source, git_revision()])
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+class Saved(NamedTuple):
+    """A stopped program's training so far, as `programs.run_program` continues it."""
+
+    states: Any  # after the last chunk, leading axes [set, seed]
+    iteration: dict  # the chunks' iteration metrics, concatenated on axis 2
+    snapshots: Any  # one policy snapshot per evaluation done, stacked on axis 2
+    evals_done: int
+    train_seconds: float
+
+
+def location(group_dir: Path, key: str) -> Path:
+    """The folder of the partial with fingerprint `key` (in the program's first group)."""
+    return Path(group_dir) / DIR / key
+
+
+def save(where: Path, label: str, run) -> None:
+    """Keep `run` (a `programs.Run` stopped after `run.evals_done` evaluations) at `where`."""
+    mngr = checkpoint.manager(where, keep=1)
+    state = dict(states=run.states, iteration=run.metrics["iteration"], snapshots=run.snapshots)
+    checkpoint.save(mngr, run.evals_done, state, dict(label=label, evals_done=run.evals_done, train_seconds=run.train_seconds))
+    mngr.wait_until_finished()
+    mngr.close()
+
+
+def load(where: Path, compiled, log=print) -> Optional[Saved]:
+    """The partial at `where` for `compiled` (a `programs.Compiled`), or None when there is none;
+    one that does not fit the program is reported through `log` and trained from the start."""
+    if not checkpoint.directory(where).is_dir():
+        return None
+    mngr = checkpoint.manager(where, keep=1, create=False)
+    try:
+        if not mngr.all_steps():
+            return None
+        done = max(mngr.all_steps())
+        _, (metrics, snapshot) = compiled.chunk.out_info
+        like = dict(
+            states=compiled.init.out_info,
+            iteration=jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[:2] + (done * x.shape[2],) + x.shape[3:], x.dtype), metrics),
+            snapshots=jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[:2] + (done,) + x.shape[2:], x.dtype), snapshot),
+        )
+        state, host = checkpoint.restore(mngr, done, like)
+    except ConfigError as err:
+        log(f"{where}: not continued, trained from the start ({err})")
+        return None
+    finally:
+        mngr.close()
+    return Saved(state["states"], state["iteration"], state["snapshots"], int(host["evals_done"]), float(host["train_seconds"]))
+
+
+def remove(where: Path) -> None:
+    """Drop the partial at `where` (its program has finished)."""
+    shutil.rmtree(where, ignore_errors=True)
+
