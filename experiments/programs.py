@@ -366,15 +366,13 @@ def sweep_groups(
         saved_at = partial.location(runs[0][1].dir, partial.fingerprint(
             program_key(variants[runs[0][0]].train_cfg), [(name, g.name) for name, g in runs], cfg.seeds, f"{cfg.policies}:{cfg.demo_seed}",
         ))
-        start = partial.load(saved_at, fn, log)
-        if start is not None:
-            log(f"{label}: continues after evaluation {start.evals_done} of {sched.num_evals} ({saved_at})")
+        saved = partial.load(saved_at, fn, log)
+        if saved is not None:
+            log(f"{label}: continues after evaluation {saved.evals_done} of {sched.num_evals} ({saved_at})")
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
-        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, start)
-        if run.evals_done < sched.num_evals:
+        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved)
+        if run.evals_done < sched.num_evals:  # saved before its curves are written: a stopped curve has its states
             partial.save(saved_at, label, run)
-        else:
-            partial.remove(saved_at)
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(
@@ -396,5 +394,7 @@ def sweep_groups(
                 f"{result['sets_in_program']} set(s) of {', '.join(in_program)} in the program{stopped}), "
                 f"{result['sps']:,.0f} SPS, final eval {final.mean():.1f} ± {final.std():.1f}"
             )
+        if run.evals_done == sched.num_evals:  # removed once every curve it continued is written
+            partial.remove(saved_at)
     return [g.dir for g in groups]
 
