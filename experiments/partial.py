@@ -34,7 +34,7 @@ DIR = ".partial"
 def fingerprint(program_key: str, runs: Sequence[tuple[str, str]], seeds: int, demo_source: str) -> str:
     """What a partial must match to be continued: the program's config (`programs.program_key`),
     its (variant, group) runs in order, the seeds, where the demo sets came from and the code."""
-    text = json.dumps([program_key, [list(r) for r in runs], seeds, demo_source, git_revision()])
+    text = json.dumps([program_key, list(runs), seeds, demo_source, git_revision()])
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
@@ -57,7 +57,7 @@ def save(where: Path, label: str, run) -> None:
     """Keep `run` (a `programs.Run` stopped after `run.evals_done` evaluations) at `where`."""
     mngr = checkpoint.manager(where, keep=1)
     state = dict(states=run.states, iteration=run.metrics["iteration"], snapshots=run.snapshots)
-    checkpoint.save(mngr, run.evals_done, state, dict(label=label, evals_done=run.evals_done, train_seconds=run.train_seconds))
+    checkpoint.save(mngr, run.evals_done, state, dict(label=label, train_seconds=run.train_seconds))  # step: evaluations done
     mngr.wait_until_finished()
     mngr.close()
 
@@ -69,9 +69,10 @@ def load(where: Path, compiled, log=print) -> Optional[Saved]:
         return None
     mngr = checkpoint.manager(where, keep=1, create=False)
     try:
-        if not mngr.all_steps():
+        steps = mngr.all_steps()
+        if not steps:
             return None
-        done = max(mngr.all_steps())
+        done = max(steps)
         _, (metrics, snapshot) = compiled.chunk.out_info
         like = dict(
             states=compiled.init.out_info,
@@ -84,7 +85,7 @@ def load(where: Path, compiled, log=print) -> Optional[Saved]:
         return None
     finally:
         mngr.close()
-    return Saved(state["states"], state["iteration"], state["snapshots"], int(host["evals_done"]), float(host["train_seconds"]))
+    return Saved(state["states"], state["iteration"], state["snapshots"], done, float(host["train_seconds"]))
 
 
 def remove(where: Path) -> None:

@@ -198,15 +198,14 @@ def run_program(
             progress(e + 1, before_s + train_seconds, metrics)
     done = len(snapshots)
     t = time.time()
-    padded = snapshots + [snapshots[-1]] * (prog.num_evals - done)
-    evaluations = jax.device_get(compiled.evaluate(*jax.tree.map(lambda *x: np.stack(x, axis=2), *padded)))
+    padded = jax.tree.map(lambda *x: np.stack(x, axis=2), *(snapshots + [snapshots[-1]] * (prog.num_evals - done)))
+    evaluations = jax.device_get(compiled.evaluate(*padded))
     eval_seconds = time.time() - t
     metrics = {
         "iteration": jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter),
         "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations),
     }
-    stacked = jax.tree.map(lambda *x: np.stack(x, axis=2), *snapshots)
-    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, stacked, first)
+    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, jax.tree.map(lambda x: x[:, :, :done], padded), first)
 
 
 def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):

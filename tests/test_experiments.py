@@ -132,7 +132,7 @@ def test_a_program_continued_from_its_partial_matches_one_run_through(tmp_path):
     """Stopped after its first of 3 evaluations by a time budget, saved (`experiments.partial`)
     and continued from the saved states, a program's curves, iteration metrics and final states
     are bit for bit those of the same compiled program run through; a partial that does not fit
-    the program (here: saved from a 2-seed program) is reported and not used."""
+    the program (here: a 2-seed program given the 1-seed one's) is reported and not used."""
     cfg, _ = resolved(["env=cartpole", "algo=ppo", "method=rl", "size=tiny", "num_timesteps=3840", "size.num_evals=3"])
     env = make_env("cartpole")
     prog = program(cfg, env, None, 1)
