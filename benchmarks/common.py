@@ -250,19 +250,34 @@ def time_in_turn(runs: list[tuple[Callable, Any, tuple]], warmup: int, repeats: 
     return states, times
 
 
-def trainer_run(program: Program, trainer: Any) -> tuple[Callable, Any, tuple]:
-    """A `time_in_turn` entry: a trainer's compiled `iterations` from a fresh `init` state."""
+def start_program(name: str, fn: Callable, *args: Any) -> Program:
+    """A program that makes a timed program's first state (`trainer.init`, an env's `reset`) from
+    concrete `args`, to compile with the others before any timing starts. Jitted at first use
+    instead, each case's start compiled inside the measuring, one after another, while the time
+    budget ran (on an H100 on 2026-12-21 `scaling`'s 8,192-env case had not reported 80 s after
+    the 2048-env cases)."""
+    return Program(name, fn, args, donate=())
+
+
+def trainer_start(name: str, trainer: Any) -> Program:
+    """`start_program` of a trainer's `init` (key 0, its demos)."""
     import jax
 
-    return program.compiled, jax.jit(trainer.init)(jax.random.key(0), trainer.demos), (trainer.demos,)
+    return start_program(f"{name}/init", trainer.init, jax.random.key(0), trainer.demos)
 
 
-def env_step_run(program: Program, reset: Callable) -> tuple[Callable, Any, tuple]:
+def trainer_run(program: Program, start: Program, trainer: Any) -> tuple[Callable, Any, tuple]:
+    """A `time_in_turn` entry: a trainer's compiled `iterations` from a fresh state of its
+    compiled `trainer_start`."""
+    return program.compiled, start.compiled(*start.args), (trainer.demos,)
+
+
+def env_step_run(program: Program, start: Program) -> tuple[Callable, Any, tuple]:
     """A `time_in_turn` entry: a compiled scan of env.step (`throughput.env_step_program`) from
-    a fresh `reset`."""
+    a fresh state of its compiled `reset` (`start_program` with key 1)."""
     import jax
 
-    return program.compiled, jax.jit(reset)(jax.random.key(1)), (jax.random.key(2),)
+    return program.compiled, start.compiled(*start.args), (jax.random.key(2),)
 
 
 def median(xs: Sequence[float]) -> float:

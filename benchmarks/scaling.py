@@ -90,11 +90,13 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
         cases[-1]["demo_slots"] = int(cases[-1]["trainer"].demos.valid.shape[0])
     for c in cases:
         c["program"] = common.Program(f"scaling/{c['label']}", c["trainer"].iterations, (c["abstract"], c["trainer"].demos))
+        c["start"] = common.trainer_start(c["program"].name, c["trainer"])
         if s["with_env_step"] and c["method"] == "rl":
             sched = c["trainer"].schedule
             length = sched.num_unrolls * sched.unroll_length
             reset, step_run = env_step_program(env, c["num_envs"], length, sched.episode_length)
-            c["stepper"] = (reset, c["num_envs"] * length, common.Program(f"scaling/env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
+            c["stepper"] = (common.start_program(f"scaling/reset@{c['num_envs']}", reset, jax.random.key(1)), c["num_envs"] * length,
+                            common.Program(f"scaling/env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
 
     # PPO at `num_envs` and the LfND cases measured against it are timed in turn, as one group.
     groups: dict = {}
@@ -109,7 +111,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 continue
             runs = []
             for c in group:
-                runs.append(common.trainer_run(c["program"], c["trainer"]))
+                runs.append(common.trainer_run(c["program"], c["start"], c["trainer"]))
                 if "stepper" in c:
                     reset, _, program = c["stepper"]
                     runs.append(common.env_step_run(program, reset))
@@ -135,7 +137,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 r["overhead_vs_ppo"] = 1.0 - r["sps"] / base
         return result
 
-    programs = [p for c in cases for p in [c["program"]] + ([c["stepper"][2]] if "stepper" in c else [])]
+    programs = [p for c in cases for p in [c["program"], c["start"]] + ([c["stepper"][0], c["stepper"][2]] if "stepper" in c else [])]
     return programs, measure
 
 

@@ -51,25 +51,26 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
     demos = trainer.demos  # the shipped set's instances for a demo method, else None; shared by every seed
     init_many = jax.vmap(trainer.init, in_axes=(0, None))
     single = common.Program("seeds/single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0), demos), demos))
-    vmapped = {}
+    init = common.trainer_start("seeds/single", trainer)
+    vmapped, starts, seed_keys = {}, {}, {}
     for n in s["seeds"]:
         keys = jax.random.split(jax.random.key(0), n)
         args = (jax.eval_shape(init_many, keys, demos), demos)
         vmapped[n] = common.Program(f"seeds/vmap{n}", jax.vmap(trainer.iterations, in_axes=(0, None)), args)
+        starts[n] = common.start_program(f"seeds/vmap{n}/init", init_many, keys, demos)
+        seed_keys[n] = list(keys)  # each sequential run's key, cut out here: slicing in `measure` would compile
 
     def measure(deadline: common.Deadline) -> dict:
         result = dict(benchmark="seeds", settings=s, meta=common.metadata(), cases=[], skipped=[])
         steps = trainer.schedule.env_steps_per_iter
-        init = jax.jit(trainer.init)
         for n in s["seeds"]:
             if deadline.passed():
                 result["skipped"].append(f"{n} seeds: time budget spent")
                 continue
-            keys = jax.random.split(jax.random.key(0), n)
-            states = jax.jit(init_many)(keys, demos)
+            states = starts[n].compiled(*starts[n].args)
             states, vtimes = common.time_calls(vmapped[n].compiled, states, (demos,), s["warmup"], s["repeats"])
             del states
-            singles = [init(k, demos) for k in keys]
+            singles = [init.compiled(k, demos) for k in seed_keys[n]]
             singles[0], _ = common.time_calls(single.compiled, singles[0], (demos,), s["warmup"], 0)
             seq = []
             for _ in range(s["repeats"]):
@@ -85,7 +86,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             print(f"[seeds] {n}: vmapped {n * steps / v:,.0f} SPS, sequential {n * steps / q:,.0f} SPS, speedup {q / v:.2f}", file=sys.stderr, flush=True)
         return result
 
-    return [single, *vmapped.values()], measure
+    return [single, init, *vmapped.values(), *starts.values()], measure
 
 
 def run(s: dict) -> dict:

@@ -173,6 +173,8 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
         stepper = common.Program(f"{env_name}/env_step", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2)))
         for c in cases:
             c["program"] = common.Program(f"{env_name}/{c['label']}", c["trainer"].iterations, (c["abstract"], c["trainer"].demos))
+            c["start"] = common.trainer_start(c["program"].name, c["trainer"])
+        reset = common.start_program(f"{env_name}/reset", reset, jax.random.key(1))
         envs.append(dict(name=env_name, backend=backend, labels=labels, cases=cases, reset=reset, stepper=stepper, steps=s["num_envs"] * rollout_len))
 
     def measure(deadline: common.Deadline) -> dict:
@@ -184,7 +186,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             if deadline.passed():
                 res["skipped"] += [f"{c['label']}: time budget spent" for c in cases]
                 cases = []
-            runs = [common.env_step_run(e["stepper"], e["reset"])] + [common.trainer_run(c["program"], c["trainer"]) for c in cases]
+            runs = [common.env_step_run(e["stepper"], e["reset"])] + [common.trainer_run(c["program"], c["start"], c["trainer"]) for c in cases]
             states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
             del runs, states
             res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times[0], env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times[0]))
@@ -208,7 +210,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             raise RuntimeError(f"throughput: {len(errors)} case(s) failed: {errors[0]}") from errors[0]
         return result
 
-    programs = [p for e in envs for p in [e["stepper"]] + [c["program"] for c in e["cases"]]]
+    programs = [p for e in envs for p in [e["stepper"], e["reset"]] + [p for c in e["cases"] for p in (c["program"], c["start"])]]
     return programs, measure
 
 

@@ -1,10 +1,12 @@
-"""The benchmark harness keeps what it measured when a later case is cut off."""
+"""The benchmark harness keeps what it measured when a later case is cut off, and compiles
+before it measures."""
 
 import json
 
 import pytest
 
-from benchmarks import common, throughput
+from benchmarks import common, scaling, seeds, throughput
+from conftest import count_compiles
 
 
 def test_throughput_saves_its_figures_before_braxs_ppo_runs(tmp_path, monkeypatch, noisy_demos):
@@ -55,3 +57,26 @@ def test_programs_are_timed_in_turn_with_their_states_chained():
     states, times = common.time_in_turn(runs, warmup=1, repeats=3, deadline=common.Deadline(1e-9))
     assert calls == [("a", 0), ("b", 100), ("a", 1), ("b", 110)]
     assert [len(t) for t in times] == [1, 1]
+
+
+@pytest.mark.parametrize(
+    "module, args",
+    [
+        (throughput, ["envs=cartpole:jax:ppo+lfnd_ppo"]),
+        (scaling, ["env=cartpole", "backend=jax", "num_envs_list=16", "demo_instances=100"]),
+        (seeds, ["env=cartpole", "backend=jax", "seeds=2"]),
+    ],
+)
+def test_measuring_compiles_nothing(module, args, monkeypatch, noisy_demos):
+    """Every program a benchmark times, and the start states it times them from (`init`,
+    `reset`), compile in `compile_programs` before the time budget starts: the measuring causes
+    no XLA compile of its own. On the cartpole, with conftest's noisy set as its demos."""
+    import lfnd_jax
+
+    monkeypatch.setattr(lfnd_jax, "load_demos", lambda name: noisy_demos)
+    s = common.parse_settings(["preset=cpu", "warmup=0", "repeats=1", *args], module.PRESETS, module.__name__.split(".")[-1])
+    programs, measure = module.plan(s)
+    common.compile_programs(programs, workers=2)
+    result, compiles = count_compiles(lambda: measure(common.Deadline(0)))
+    assert compiles == 0
+    assert result["meta"]["device_kind"]
