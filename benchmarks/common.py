@@ -259,25 +259,28 @@ def start_program(name: str, fn: Callable, *args: Any) -> Program:
     return Program(name, fn, args, donate=())
 
 
-def trainer_start(name: str, trainer: Any) -> Program:
-    """`start_program` of a trainer's `init` (key 0, its demos)."""
+def trainer_programs(name: str, trainer: Any) -> tuple[Program, Program]:
+    """A trainer's `iterations` (from its `init`'s abstract state, with its demos) and the
+    `start_program` of that `init` (key 0, its demos)."""
     import jax
 
-    return start_program(f"{name}/init", trainer.init, jax.random.key(0), trainer.demos)
+    start = start_program(f"{name}/init", trainer.init, jax.random.key(0), trainer.demos)
+    return Program(name, trainer.iterations, (jax.eval_shape(start.fn, *start.args), trainer.demos)), start
 
 
-def trainer_run(program: Program, start: Program, trainer: Any) -> tuple[Callable, Any, tuple]:
-    """A `time_in_turn` entry: a trainer's compiled `iterations` from a fresh state of its
-    compiled `trainer_start`."""
-    return program.compiled, start.compiled(*start.args), (trainer.demos,)
-
-
-def env_step_run(program: Program, start: Program) -> tuple[Callable, Any, tuple]:
-    """A `time_in_turn` entry: a compiled scan of env.step (`throughput.env_step_program`) from
-    a fresh state of its compiled `reset` (`start_program` with key 1)."""
+def env_step_programs(name: str, reset: Callable, step_run: Callable) -> tuple[Program, Program]:
+    """`throughput.env_step_program`'s scan of env.step (from `reset`'s abstract state, key 2)
+    and the `start_program` of `reset` (key 1)."""
     import jax
 
-    return program.compiled, start.compiled(*start.args), (jax.random.key(2),)
+    start = start_program(f"{name}/reset", reset, jax.random.key(1))
+    return Program(name, step_run, (jax.eval_shape(reset, *start.args), jax.random.key(2))), start
+
+
+def timed_run(program: Program, start: Program) -> tuple[Callable, Any, tuple]:
+    """A `time_in_turn` entry: `program` compiled, from a fresh state of its compiled `start`,
+    called with the rest of the arguments it was compiled for (a trainer's demos, env.step's key)."""
+    return program.compiled, start.compiled(*start.args), program.args[1:]
 
 
 def median(xs: Sequence[float]) -> float:

@@ -67,16 +67,12 @@ def tiled_demos(demos: Any, instances: int) -> Any:
 
 
 def _case(s: dict, label: str, method: str, num_envs: int, env: Any, demos: Any = None) -> dict:
-    import jax
-
     trainer, env, _ = common.build_trainer(common.trainer_overrides(s, method, "ppo", num_envs, 1), env, demos)
-    return dict(label=label, method=method, num_envs=num_envs, trainer=trainer, abstract=jax.eval_shape(trainer.init, jax.random.key(0), trainer.demos), env=env)
+    return dict(label=label, method=method, num_envs=num_envs, trainer=trainer, env=env)
 
 
 def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dict]]:
     """Every case's program (and env.step's at each PPO num_envs), and the measurement."""
-    import jax
-
     from lfnd_jax import load_demos, make_env
 
     env = make_env(s["env"], s["backend"])
@@ -89,14 +85,13 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
         cases[-1]["demo_instances"] = m
         cases[-1]["demo_slots"] = int(cases[-1]["trainer"].demos.valid.shape[0])
     for c in cases:
-        c["program"] = common.Program(f"scaling/{c['label']}", c["trainer"].iterations, (c["abstract"], c["trainer"].demos))
-        c["start"] = common.trainer_start(c["program"].name, c["trainer"])
+        c["program"], c["start"] = common.trainer_programs(f"scaling/{c['label']}", c["trainer"])
         if s["with_env_step"] and c["method"] == "rl":
             sched = c["trainer"].schedule
             length = sched.num_unrolls * sched.unroll_length
             reset, step_run = env_step_program(env, c["num_envs"], length, sched.episode_length)
-            c["stepper"] = (common.start_program(f"scaling/reset@{c['num_envs']}", reset, jax.random.key(1)), c["num_envs"] * length,
-                            common.Program(f"scaling/env_step@{c['num_envs']}", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2))))
+            program, start = common.env_step_programs(f"scaling/env_step@{c['num_envs']}", reset, step_run)
+            c["stepper"] = (start, c["num_envs"] * length, program)
 
     # PPO at `num_envs` and the LfND cases measured against it are timed in turn, as one group.
     groups: dict = {}
@@ -111,10 +106,10 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
                 continue
             runs = []
             for c in group:
-                runs.append(common.trainer_run(c["program"], c["start"], c["trainer"]))
+                runs.append(common.timed_run(c["program"], c["start"]))
                 if "stepper" in c:
-                    reset, _, program = c["stepper"]
-                    runs.append(common.env_step_run(program, reset))
+                    start, _, program = c["stepper"]
+                    runs.append(common.timed_run(program, start))
             states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
             del runs, states
             times = iter(times)

@@ -50,8 +50,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
     trainer, _, _ = common.build_trainer(common.trainer_overrides(s, s["method"], s["algo"], s["num_envs"], 1))
     demos = trainer.demos  # the shipped set's instances for a demo method, else None; shared by every seed
     init_many = jax.vmap(trainer.init, in_axes=(0, None))
-    single = common.Program("seeds/single", trainer.iterations, (jax.eval_shape(trainer.init, jax.random.key(0), demos), demos))
-    init = common.trainer_start("seeds/single", trainer)
+    single, init = common.trainer_programs("seeds/single", trainer)
     vmapped, starts, seed_keys = {}, {}, {}
     for n in s["seeds"]:
         keys = jax.random.split(jax.random.key(0), n)

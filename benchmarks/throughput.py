@@ -88,9 +88,7 @@ def env_step_program(env: Any, num_envs: int, length: int, episode_length: int):
 
 
 def trainer_cases(s: dict, env_name: str, backend: str, labels: tuple, env: Any = None, demos: Any = None) -> list[dict]:
-    """Build our trainers named in `labels` for one env; each case holds its trainer and abstract state."""
-    import jax
-
+    """Build our trainers named in `labels` for one env; each case holds its trainer and env."""
     cases = []
     for label, method, algo in TRAINERS:
         if label not in labels:
@@ -100,8 +98,7 @@ def trainer_cases(s: dict, env_name: str, backend: str, labels: tuple, env: Any 
             env,
             demos if method != "rl" else None,
         )
-        state = jax.eval_shape(trainer.init, jax.random.key(0), trainer.demos)
-        cases.append(dict(label=label, method=method, algo=algo, trainer=trainer, abstract=state, env=env))
+        cases.append(dict(label=label, method=method, algo=algo, trainer=trainer, env=env))
     return cases
 
 
@@ -161,8 +158,6 @@ def brax_case(s: dict, trainer: Any) -> dict:
 def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dict]]:
     """The programs to compile (our trainers and env.step for every env in `s['envs']`) and the
     measurement to run once they are compiled. A failing brax case is recorded, then raised."""
-    import jax
-
     envs = []
     for spec in s["envs"]:
         env_name, backend, labels = parse_env(spec)
@@ -170,11 +165,9 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
         sched = cases[0]["trainer"].schedule
         rollout_len = sched.num_unrolls * sched.unroll_length * sched.iters_per_eval
         reset, step_run = env_step_program(cases[0]["env"], s["num_envs"], rollout_len, sched.episode_length)
-        stepper = common.Program(f"{env_name}/env_step", step_run, (jax.eval_shape(reset, jax.random.key(1)), jax.random.key(2)))
+        stepper, reset = common.env_step_programs(f"{env_name}/env_step", reset, step_run)
         for c in cases:
-            c["program"] = common.Program(f"{env_name}/{c['label']}", c["trainer"].iterations, (c["abstract"], c["trainer"].demos))
-            c["start"] = common.trainer_start(c["program"].name, c["trainer"])
-        reset = common.start_program(f"{env_name}/reset", reset, jax.random.key(1))
+            c["program"], c["start"] = common.trainer_programs(f"{env_name}/{c['label']}", c["trainer"])
         envs.append(dict(name=env_name, backend=backend, labels=labels, cases=cases, reset=reset, stepper=stepper, steps=s["num_envs"] * rollout_len))
 
     def measure(deadline: common.Deadline) -> dict:
@@ -186,7 +179,7 @@ def plan(s: dict) -> tuple[list[common.Program], Callable[[common.Deadline], dic
             if deadline.passed():
                 res["skipped"] += [f"{c['label']}: time budget spent" for c in cases]
                 cases = []
-            runs = [common.env_step_run(e["stepper"], e["reset"])] + [common.trainer_run(c["program"], c["start"], c["trainer"]) for c in cases]
+            runs = [common.timed_run(e["stepper"], e["reset"])] + [common.timed_run(c["program"], c["start"]) for c in cases]
             states, times = common.time_in_turn(runs, s["warmup"], s["repeats"], deadline)
             del runs, states
             res["env_step"] = dict(compile_s=e["stepper"].compile_s, call_s=times[0], env_steps_per_call=e["steps"], sps=e["steps"] / common.median(times[0]))
