@@ -1,17 +1,18 @@
 """A sweep program stopped by its time budget, kept so that the next command continues it.
 
 A program (`programs.Program`) that its `time_budget_s` or the sweep's `deadline_s` stops after
-k of its evaluations writes its curves so far (marked `stopped_early`) and, beside them,
-everything the rest of its training needs: the [set, seed]-batched train states after chunk k
-(parameters, optimiser states, normaliser, env states, PRNG keys, iteration counter), the
-iteration metrics and the k policy snapshots. They go into `GROUP_DIR/.partial/<fingerprint>/`
-as an orbax checkpoint (`lfnd_jax.checkpoint`: written to a temporary folder and renamed, so a
-killed process leaves the last whole one). A later sweep with the same program, the same runs
-in it and the same code (git revision) restores them and trains chunks k+1, ... only: a chunk
-is a pure function of the states, so the curves are those of an uninterrupted run. A program
-that finishes removes its partial. The folder is hidden from the reports (they read a group's
-`*.json`), and it can be large (every env's state): leave it out of archives of results
-(`tar --exclude=.partial`).
+k of its evaluations keeps, before it evaluates its k policies (so that a process killed during
+that evaluation loses none of its training), everything the rest of its training needs: the
+[set, seed]-batched train states after chunk k (parameters, optimiser states, normaliser, env
+states, PRNG keys, iteration counter), the iteration metrics and the k policy snapshots; then it
+writes its curves so far (marked `stopped_early`). They go into
+`GROUP_DIR/.partial/<fingerprint>/` as an orbax checkpoint (`lfnd_jax.checkpoint`: written to a
+temporary folder and renamed, so a killed process leaves the last whole one). A later sweep with
+the same program, the same runs in it and the same code (git revision) restores them and trains
+chunks k+1, ... only: a chunk is a pure function of the states, so the curves are those of an
+uninterrupted run. A program that finishes removes its partial. The folder is hidden from the
+reports (they read a group's `*.json`), and it can be large (every env's state): leave it out of
+archives of results (`tar --exclude=.partial`).
 """
 
 from __future__ import annotations
@@ -53,11 +54,11 @@ def location(group_dir: Path, key: str) -> Path:
     return Path(group_dir) / DIR / key
 
 
-def save(where: Path, label: str, run) -> None:
-    """Keep `run` (a `programs.Run` stopped after `run.evals_done` evaluations) at `where`."""
+def save(where: Path, label: str, saved: Saved) -> None:
+    """Keep `saved` (what `programs.run_program` hands its `on_stop`) at `where`."""
     mngr = checkpoint.manager(where, keep=1)
-    state = dict(states=run.states, iteration=run.metrics["iteration"], snapshots=run.snapshots)
-    checkpoint.save(mngr, run.evals_done, state, dict(label=label, train_seconds=run.train_seconds))  # step: evaluations done
+    state = dict(states=saved.states, iteration=saved.iteration, snapshots=saved.snapshots)
+    checkpoint.save(mngr, saved.evals_done, state, dict(label=label, train_seconds=saved.train_seconds))  # step: evaluations done
     mngr.wait_until_finished()
     mngr.close()
 

@@ -10,6 +10,7 @@ options (`experiments.options`) are checked.
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -156,29 +157,30 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
 
 class Run(NamedTuple):
     """What `run_program` returns: final states (on the device) and metrics (on the host) as
-    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done), the policy
-    snapshots evaluated (stacked on axis 2, on the host), and its timings."""
+    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done), and its
+    timings."""
 
     states: Any
     metrics: dict
     evals_done: int
     train_seconds: float  # the chunks (compile excluded), those of the run continued included
     eval_seconds: float
-    snapshots: Any
     evals_before: int  # evaluations done by the run it continued (`start`), else 0
 
 
 def run_program(
     compiled: Compiled, prog: Program, time_budget_s: Optional[float] = None, progress: Optional[Callable[[int, float, dict], None]] = None,
-    start: Optional[partial.Saved] = None,
+    start: Optional[partial.Saved] = None, on_stop: Optional[Callable[[partial.Saved], None]] = None,
 ) -> Run:
     """`init` (or the states of `start`, a run stopped earlier, whose chunks are not run again),
     then `chunk` once per evaluation, each followed by `progress(evaluations done, training
     seconds so far, the chunk's iteration metrics)`; no chunk starts once this call's chunks
-    have taken `time_budget_s` (its first always runs). Then every snapshot is evaluated in one
-    call (padded with the last to the compiled `num_evals`): on a GPU an evaluation is up to an
-    episode of sequential env steps, so evaluating each chunk's policy on its own would cost an
-    episode per evaluation (`Trainer.train`)."""
+    have taken `time_budget_s` (its first always runs), and a run so stopped is handed to
+    `on_stop` before its evaluation, so that a process killed while evaluating has kept its
+    training (`experiments.partial`). Then every snapshot is evaluated in one call (padded with
+    the last to the compiled `num_evals`): on a GPU an evaluation is up to an episode of
+    sequential env steps, so evaluating each chunk's policy on its own would cost an episode
+    per evaluation (`Trainer.train`)."""
     if start is None:
         states, per_iter, snapshots, before_s = compiled.init(*prog.args), [], [], 0.0
     else:
@@ -197,15 +199,16 @@ def run_program(
         if progress is not None:
             progress(e + 1, before_s + train_seconds, metrics)
     done = len(snapshots)
+    iteration = jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter)
+    if done < prog.num_evals and on_stop is not None:
+        stacked = jax.tree.map(lambda *x: np.stack(x, axis=2), *snapshots)
+        on_stop(partial.Saved(states, iteration, stacked, done, before_s + train_seconds))
     t = time.time()
     padded = jax.tree.map(lambda *x: np.stack(x, axis=2), *(snapshots + [snapshots[-1]] * (prog.num_evals - done)))
     evaluations = jax.device_get(compiled.evaluate(*padded))
     eval_seconds = time.time() - t
-    metrics = {
-        "iteration": jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter),
-        "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations),
-    }
-    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, jax.tree.map(lambda x: x[:, :, :done], padded), first)
+    metrics = {"iteration": iteration, "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations)}
+    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, first)
 
 
 def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
@@ -246,15 +249,16 @@ def progress_printer(label: str, sched, runs: int, log=print) -> Callable[[int, 
 def run_variant(
     compiled: Compiled, prog: Program, sched, num_sets: int, seeds: int, time_budget_s: Optional[float] = None,
     progress: Optional[Callable[[int, float, dict], None]] = None, start: Optional[partial.Saved] = None,
+    on_stop: Optional[Callable[[partial.Saved], None]] = None,
 ) -> tuple[list[dict], Run]:
     """Run one variant's compiled `program` (all seeds on every set; `run_program`, continuing
-    `start` if given): per set, curves as lists [seed][evaluation]; and the `Run`. `seconds` is
+    `start` if given, `on_stop` as there): per set, curves as lists [seed][evaluation]; and the `Run`. `seconds` is
     this call, compile excluded; `train_seconds` and `sps` (training env steps per second over
     all the program's runs) count the chunks of the run it continued too, `evals_before` its
     evaluations; `stopped_early` says that the time budget ended it after `evals_done` of
     `num_evals` evaluations."""
     t = time.time()
-    run = run_program(compiled, prog, time_budget_s, progress, start)
+    run = run_program(compiled, prog, time_budget_s, progress, start, on_stop)
     seconds = time.time() - t
     done, steps_per_chunk = run.evals_done, sched.iters_per_eval * sched.env_steps_per_iter
     per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, done, sched.iters_per_eval))
@@ -369,9 +373,8 @@ def sweep_groups(
         if saved is not None:
             log(f"{label}: continues after evaluation {saved.evals_done} of {sched.num_evals} ({saved_at})")
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
-        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved)
-        if run.evals_done < sched.num_evals:  # saved before its curves are written: a stopped curve has its states
-            partial.save(saved_at, label, run)
+        keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
+        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep)
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(

@@ -129,17 +129,27 @@ def test_experiment_clis_check_their_options_before_loading_jax(tmp_path, module
 
 
 def test_a_program_continued_from_its_partial_matches_one_run_through(tmp_path):
-    """Stopped after its first of 3 evaluations by a time budget, saved (`experiments.partial`)
-    and continued from the saved states, a program's curves, iteration metrics and final states
-    are bit for bit those of the same compiled program run through; a partial that does not fit
-    the program (here: a 2-seed program given the 1-seed one's) is reported and not used."""
+    """Stopped after its first of 3 evaluations by a time budget, handed to `on_stop` before
+    its evaluation (here the evaluation then fails, as in a process killed during it), saved
+    (`experiments.partial`) and continued from the saved states, a program's curves, iteration
+    metrics and final states are bit for bit those of the same compiled program run through; a
+    run through calls no `on_stop`; a partial that does not fit the program (here: a 2-seed
+    program given the 1-seed one's) is reported and not used."""
     cfg, _ = resolved(["env=cartpole", "algo=ppo", "method=rl", "size=tiny", "num_timesteps=3840", "size.num_evals=3"])
     env = make_env("cartpole")
     prog = program(cfg, env, None, 1)
     compiled = compile_all([prog], 1)[0]
-    through = run_program(compiled, prog)
-    stopped = run_program(compiled, prog, time_budget_s=1e-9)
-    assert (stopped.evals_done, through.evals_done) == (1, 3)
+    kept = []
+    through = run_program(compiled, prog, on_stop=kept.append)
+    assert through.evals_done == 3 and not kept
+
+    def killed(*snapshots):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_program(compiled._replace(evaluate=killed), prog, time_budget_s=1e-9, on_stop=kept.append)
+    (stopped,) = kept
+    assert stopped.evals_done == 1 and stopped.train_seconds > 0
     partial.save(tmp_path / "p", "cartpole", stopped)
     saved = partial.load(tmp_path / "p", compiled)
     assert (saved.evals_done, saved.train_seconds) == (1, stopped.train_seconds)
