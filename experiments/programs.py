@@ -286,6 +286,13 @@ def run_variant(
     return results, run
 
 
+def rollouts_last(programs: list[list[tuple[str, Any]]], variants: dict[str, Variant]) -> list[list[tuple[str, Any]]]:
+    """`programs` (each a list of (variant, group) runs) with IL's first, the rest in their order:
+    IL has no rollout, so it trains in seconds (walker2d × TRPO on an H100: 1.9 s, its evaluation
+    20 s) and a `deadline_s` that the others spend cannot leave it out."""
+    return sorted(programs, key=lambda runs: variants[runs[0][0]].train_cfg.method.name != "il")
+
+
 def program_budget(
     time_budget_s: Optional[float], deadline: Optional[float], now: float, eval_reserve_s: float
 ) -> tuple[bool, Optional[float]]:
@@ -345,7 +352,7 @@ def sweep_groups(
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
     plans = []
-    for runs in buckets.values():
+    for runs in rollouts_last(list(buckets.values()), variants):
         _, train_cfg, sched = variants[runs[0][0]]
         if train_cfg.method.name not in config_lib.DEMO_METHODS:
             plans.append((runs, sched, False, program(train_cfg, env, None, cfg.seeds)))

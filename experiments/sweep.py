@@ -18,27 +18,27 @@ a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n
 `noise_ratio` (none: the env's shipped set; else a set regenerated from the shipped expert and
 immature policies with `demo_seed`, saved beside the results), `policies` (a directory with the
 `expert.msgpack` and `immature.msgpack` to regenerate from instead of the shipped ones, e.g.
-`lfnd_jax.demos.train_experts`' out), `compile_workers` (how many
-variants' programs compile at once, default 6: all of them are compiled before the first
-runs), `merge_weightings` (1, the default: variants that differ only in their weighting —
-LfND's forms and deltas, LfND-noW — train in one program, their weightings `vmap`-ed as data
-like the sets: on a GPU an MJX step takes about as long for a few envs as for thousands, so
-they should cost little more than one variant (not yet timed on a GPU); 0: one program per
-variant), `time_budget_s` (each program's training seconds, compile and evaluation excluded:
-no chunk of `iters_per_eval` iterations starts after it, so a sweep ends inside a time limit
-such as a device command's; the curve so far is evaluated and written with `stopped_early`, the
-report marks it with †, and a rerun continues it from the states it stopped with, saved beside
-its results in `.partial/` (`experiments.partial`: same curves as a run through), `deadline_s` (the sweep's wall
-seconds from its start, compile included: the programs run one after another, each with what is
-left of it after `eval_reserve_s`, default 60, for its evaluation (with `time_budget_s` too, the
-smaller of the two), and once less than twice `eval_reserve_s` is left the rest are not started
-and a rerun trains them; so a command's time goes to finishing programs, not to stopping all of
-them early). Each program prints a line per
-evaluation (env steps, SPS over its runs, the training return). Everything after `--` goes to
-the trainer's config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too,
-is checked (`experiments.options`) before the training code and jax are imported, so a typo is
-reported in about half a second. `python -m experiments.report DIR` turns the files into the
-paper's tables and figures.
+`lfnd_jax.demos.train_experts`' out), `compile_workers` (how many variants' programs compile at
+once, default 6: all of them are compiled before the first runs), `merge_weightings` (1, the
+default: variants that differ only in their weighting — LfND's forms and deltas, LfND-noW —
+train in one program, their weightings `vmap`-ed as data like the sets: on a GPU an MJX step
+takes about as long for a few envs as for thousands, so they should cost little more than one
+variant (not yet timed on a GPU); 0: one program per variant), `time_budget_s` (each program's
+training seconds, compile and evaluation excluded: no chunk of `iters_per_eval` iterations
+starts after it, so a sweep ends inside a time limit such as a device command's; the curve so
+far is evaluated and written with `stopped_early`, the report marks it with †, and a rerun
+continues it from the states it stopped with, saved beside its results in `.partial/`
+(`experiments.partial`: same curves as a run through), `deadline_s` (the sweep's wall seconds
+from its start, compile included: the programs run one after another (IL's first: it trains in
+seconds), each with what is left of it after `eval_reserve_s`, default 60, for its evaluation
+(with `time_budget_s` too, the smaller of the two), and once less than twice `eval_reserve_s` is
+left the rest are not started and a rerun trains them; so a command's time goes to finishing
+programs, not to stopping all of them early). Each program prints a line per evaluation (env
+steps, SPS over its runs, the training return). Everything after `--` goes to the trainer's
+config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too, is checked
+(`experiments.options`) before the training code and jax are imported, so a typo is reported in
+about half a second. `python -m experiments.report DIR` turns the files into the paper's tables
+and figures.
 """
 
 from __future__ import annotations

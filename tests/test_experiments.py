@@ -14,9 +14,9 @@ from fresh_main import run_main
 
 from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
-from experiments.options import STUDIES, resolved
+from experiments.options import STUDIES, resolved, resolved_variants
 from experiments import partial
-from experiments.programs import compile_all, mean_per_eval, program, program_budget, run_program
+from experiments.programs import compile_all, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -171,6 +171,16 @@ def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
     assert program_budget(None, 1120.0, 1000.0, 60.0) == (True, 60.0)
     assert program_budget(None, 1119.0, 1000.0, 60.0) == (False, 0.0)
     assert program_budget(7.0, None, 1000.0, 60.0) == (True, 7.0) and program_budget(None, None, 0.0, 60.0) == (True, None)
+
+
+def test_il_runs_first_so_that_a_deadline_cannot_leave_it_out():
+    """The table's programs in the study's order but IL's first (IL trains in seconds); the rest
+    keep their order, the runs inside each program theirs."""
+    variants = resolved_variants("hopper", "trpo", ["size=tiny"], STUDIES["table"])
+    programs = [[(name, "group")] for name in STUDIES["table"]]
+    assert [runs[0][0] for runs in rollouts_last(programs, variants)] == ["il", "rl", "lfnd_now", "lba", "pofd", "lfnd"]
+    merged = [[("lfnd_now", "a"), ("lfnd", "a")], [("il", "a"), ("il", "b")]]
+    assert rollouts_last(merged, variants) == merged[::-1]
 
 
 def test_sweep_and_report_at_toy_size(tmp_path, capsys):
