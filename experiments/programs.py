@@ -252,11 +252,11 @@ def run_variant(
     on_stop: Optional[Callable[[partial.Saved], None]] = None,
 ) -> tuple[list[dict], Run]:
     """Run one variant's compiled `program` (all seeds on every set; `run_program`, continuing
-    `start` if given, `on_stop` as there): per set, curves as lists [seed][evaluation]; and the `Run`. `seconds` is
-    this call, compile excluded; `train_seconds` and `sps` (training env steps per second over
-    all the program's runs) count the chunks of the run it continued too, `evals_before` its
-    evaluations; `stopped_early` says that the time budget ended it after `evals_done` of
-    `num_evals` evaluations."""
+    `start` if given, `on_stop` as there): per set, curves as lists [seed][evaluation]; and the
+    `Run`. `seconds` is this call, compile excluded; `train_seconds` and `sps` (training env
+    steps per second over all the program's runs) count the chunks of the run it continued too,
+    `evals_before` its evaluations; `stopped_early` says that the time budget ended it after
+    `evals_done` of `num_evals` evaluations."""
     t = time.time()
     run = run_program(compiled, prog, time_budget_s, progress, start, on_stop)
     seconds = time.time() - t
