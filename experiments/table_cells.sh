@@ -7,10 +7,12 @@
 #   CELL = ENV:ALGO:VARIANTS, e.g. hopper:trpo:il,lba (VARIANTS: the table's rl, lfnd_now, il,
 #   lba, pofd, lfnd; a process trains its variants' programs in turn).
 # Writes OUT/<env>_<algo>/<variant>.json and OUT/sweep_<env>_<algo>_<variants>.log. Each sweep
-# runs with deadline_s = SECONDS - 25 and eval_reserve_s = 70: its programs run in turn, each with
-# what is left after 70 s for its evaluation, so a program writes its curve (marked stopped_early
-# if the deadline ended it) before the process is killed, and once less than 140 s is left the
-# rest are not started. The sweeps skip variants whose JSON is complete in OUT and continue a
+# runs with deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per CELL, at least 70 (the
+# processes share the card: on an H100 on 2026-12-21 an evaluation took 13-44 s beside one
+# other process, 48-72 s beside three, and one more than 80 s): its programs run in turn, each
+# with what is left after that reserve for its evaluation, so a program writes its curve (marked
+# stopped_early if the deadline ended it) before the process is killed, and once less than twice
+# the reserve is left the rest are not started. The sweeps skip variants whose JSON is complete in OUT and continue a
 # program stopped early from its states in OUT/<env>_<algo>/.partial (experiments.partial), so a
 # second command with the same OUT (on the same machine, or a copy of the first's files) finishes
 # what the first could not. The .partial folders hold every env's state (tens of MB at these
@@ -45,13 +47,15 @@ for cell in "${cells[@]}"; do
   done
 done
 share=$(memory_share ${#cells[@]})
+reserve=$((30 * ${#cells[@]}))
+[ "$reserve" -ge 70 ] || reserve=70
 mkdir -p "$out"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
 for cell in "${cells[@]}"; do
   IFS=: read -r env algo variants <<<"$cell"
   case "$algo" in ppo) per_algo=(size.num_envs=1024 size.batch_size=128) ;; trpo) per_algo=(size.num_envs=512 size.batch_size=64) ;; esac
   timeout $((T - 15)) python3 -m experiments.sweep study=table variants=$variants env=$env algo=$algo seeds=${LFND_SEEDS:-3} out="$out" \
-    deadline_s=$((T - 25)) eval_reserve_s=70 -- size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 \
+    deadline_s=$((T - 25)) eval_reserve_s=$reserve -- size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 \
     size.num_eval_envs=64 "${per_algo[@]}" "${REST[@]}" >>"$out/sweep_${env}_${algo}_${variants//,/_}.log" 2>&1 &
 done
 wait_all

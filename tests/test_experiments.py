@@ -411,6 +411,33 @@ def test_gpu_scripts_refuse_bad_arguments_before_starting(tmp_path, script, args
     assert not (tmp_path / "out").exists()
 
 
+def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the_card(tmp_path):
+    """Each cell's sweep gets deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per cell, at
+    least 70, and its share of the memory (here with a stand-in `python3` that records its
+    arguments: nothing trains)."""
+    bin_dir, calls = tmp_path / "bin", tmp_path / "calls"
+    bin_dir.mkdir()
+    calls.mkdir()
+    fake = bin_dir / "python3"
+    fake.write_text(
+        f'#!/bin/bash\n[ "$1" = "-c" ] && exec {sys.executable} "$@"\n'
+        f'echo "XLA_PYTHON_CLIENT_MEM_FRACTION=$XLA_PYTHON_CLIENT_MEM_FRACTION $*" > {calls}/$$\n'
+    )
+    fake.chmod(0o755)
+    env = dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}")
+    script = str(ROOT / "experiments" / "table_cells.sh")
+    for cells, reserve, share in ((["hopper:trpo:rl"], 70, 0.9), (["hopper:trpo:rl"] * 4, 120, 0.225)):
+        for f in calls.iterdir():
+            f.unlink()
+        out = subprocess.run(["bash", script, "540", str(tmp_path / "out"), *cells], capture_output=True, text=True, timeout=60, env=env)
+        assert out.returncode == 0, out.stderr
+        lines = [f.read_text() for f in calls.iterdir()]
+        assert len(lines) == len(cells)
+        for line in lines:
+            assert line.startswith(f"XLA_PYTHON_CLIENT_MEM_FRACTION={share} -m experiments.sweep"), line
+            assert f" deadline_s=515 eval_reserve_s={reserve} -- " in line, line
+
+
 def test_table_cells_knows_the_table_studys_variants():
     """`table_cells.sh` checks variants before any Python starts, from a list of its own: it must
     be `STUDIES["table"]`'s, or a cell would be refused (or passed) wrongly."""
