@@ -379,6 +379,6 @@ def main(module: Any, name: str, argv: Optional[Sequence[str]] = None) -> int:
     out = Path(settings["out"])
     write_json(out / f"{name}.json", result)
     md = module.markdown(result)
-    (out / f"{name}.md").write_text(md + "\n")
+    write_atomic(out / f"{name}.md", md + "\n")
     print(md, flush=True)
     return 0

@@ -19,6 +19,7 @@ from pathlib import Path
 from benchmarks import common
 from benchmarks import compile as compile_bench
 from benchmarks import scaling, seeds, throughput
+from lfnd_jax.files import write_atomic
 from lfnd_jax.provenance import git_revision
 
 BENCHMARKS = {"compile": compile_bench, "throughput": throughput, "seeds": seeds, "scaling": scaling}
@@ -46,14 +47,14 @@ def run(s: dict) -> tuple[dict, bool]:
 
     def save(name: str, result: dict, started: float) -> None:
         common.write_json(out / f"{name}.json", result)
-        (out / f"{name}.md").write_text(BENCHMARKS[name].markdown(result) + "\n")
+        write_atomic(out / f"{name}.md", BENCHMARKS[name].markdown(result) + "\n")
         combined["results"][name] = result
         combined["wall_s"][name] = time.perf_counter() - started
 
     def checkpoint() -> None:
         combined["wall_s"]["total"] = time.perf_counter() - t_all
         common.write_json(out / "benchmarks.json", combined)
-        (out / "SUMMARY.md").write_text(summary(combined) + "\n")
+        write_atomic(out / "SUMMARY.md", summary(combined) + "\n")
 
     if "compile" in settings:
         print("[run_all] compile ...", file=sys.stderr, flush=True)

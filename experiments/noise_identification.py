@@ -32,6 +32,7 @@ import numpy as np
 
 from experiments.options import Variant, parse_options, resolved_variants, run_cli
 from lfnd_jax import config as config_lib
+from lfnd_jax.files import save_figure, write_atomic
 
 
 @dataclass
@@ -59,7 +60,7 @@ def write(result: dict, out_dir: Path) -> str:
     import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "noise_identification.json").write_text(json.dumps(result))
+    write_atomic(out_dir / "noise_identification.json", json.dumps(result))
     stat = lambda row, k: (np.mean(row[k]), np.std(row[k]))
     lines = [
         f"# Noise identification: {result['env']}, {result['algo']}, {len(result['seeds'])} seeds, {result['env_steps']:,} env steps "
@@ -75,7 +76,7 @@ def write(result: dict, out_dir: Path) -> str:
         cells = [f"{m:.1f} ± {s:.1f}" for m, s in (stat(row, k) for k in ("il_mean", "il_max", "il_final"))]
         lines.append(f"| {row['group']} | {row['mean_weight']:.3f} | {row['noisy_fraction']:.2f} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
-    (out_dir / "noise_identification.md").write_text(text)
+    write_atomic(out_dir / "noise_identification.md", text)
     fig, ax = plt.subplots(figsize=(6, 4))
     groups = [r["group"] for r in result["groups"]]
     for k in ("il_mean", "il_max", "il_final"):
@@ -87,7 +88,7 @@ def write(result: dict, out_dir: Path) -> str:
     ax.set_title(f"{result['env']} · {result['algo']}")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out_dir / "noise_identification.png", dpi=100)
+    save_figure(fig, out_dir / "noise_identification.png")
     plt.close(fig)
     return text
 

@@ -29,6 +29,7 @@ import numpy as np
 from experiments.report import load_group, statistics
 from experiments.options import STUDIES, SweepConfig, parse_options, resolved_variants, run_cli, selected
 from lfnd_jax import config as config_lib
+from lfnd_jax.files import save_figure, write_atomic
 
 
 @dataclass
@@ -106,7 +107,7 @@ def write(result: dict, out: Path) -> str:
     import matplotlib.pyplot as plt
 
     name = f"{result['env']}_{result['algo']}_noise_ratio"
-    (out / f"{name}.json").write_text(json.dumps(result))
+    write_atomic(out / f"{name}.json", json.dumps(result))
     ratios = result["ratios"]
     lines = [
         f"# Improvement ratio of LfND over each method, {result['env']}, {result['algo']} (mean eval return over the curve)\n",
@@ -124,12 +125,12 @@ def write(result: dict, out: Path) -> str:
     ax.set_title(f"{result['env']} · {result['algo']}")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / f"{name}.png", dpi=100)
+    save_figure(fig, out / f"{name}.png")
     plt.close(fig)
     if any(any(d) for d in marks.values()):
         lines.append("\n† LfND's or the method's run at that ratio was stopped by its time budget (`deadline_s`), so the two curves differ in length.")
     text = "\n".join(lines) + "\n"
-    (out / f"{name}.md").write_text(text)
+    write_atomic(out / f"{name}.md", text)
     return text
 
 

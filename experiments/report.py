@@ -21,6 +21,7 @@ import numpy as np
 
 from experiments.options import STUDIES
 from experiments.paper_tables import PAPER
+from lfnd_jax.files import save_figure, write_atomic
 
 
 def load_result(path: Path) -> dict:
@@ -122,7 +123,7 @@ def plot_group(path: Path, name: str, group: dict[str, dict]) -> None:
     ax.set_title(name)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -159,7 +160,7 @@ def report(out: Path) -> str:
             "\n## Beside the paper's Tables 1-2 (its 5 seeds, 500 iterations of unstated size, MuJoCo; ours as above)\n\n"
             + paper + "\n"
         )
-    (out / "report.md").write_text(text)
+    write_atomic(out / "report.md", text)
     return text
 
 

@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from lfnd_jax.files import write_atomic
+
 
 def summarize_run(run_dir: Path) -> dict:
     """The row of one run directory."""
@@ -66,9 +68,9 @@ def main(argv: list[str]) -> int:
         print(f"error: no run directories under {out}", file=sys.stderr)
         return 2
     rows = [summarize_run(p) for p in runs]
-    (out / "results.json").write_text(json.dumps(rows, indent=1))
+    write_atomic(out / "results.json", json.dumps(rows, indent=1))
     table = markdown(rows)
-    (out / "results.md").write_text(table)
+    write_atomic(out / "results.md", table)
     print(table)
     return 0
 

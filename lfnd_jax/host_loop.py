@@ -32,7 +32,7 @@ from lfnd_jax import checkpoint, guard, parallel, program_cache
 from lfnd_jax import config as config_lib
 from lfnd_jax.demos import Demonstrations, load_demos
 from lfnd_jax.envs import make_env
-from lfnd_jax.files import write_atomic
+from lfnd_jax.files import save_figure, write_atomic
 from lfnd_jax.policy_io import save_policy
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import Trainer, TrainState, make_trainer
@@ -100,7 +100,7 @@ def plot_curve(path: Path, steps: np.ndarray, returns: np.ndarray, stds: np.ndar
     ax.set_title(title)
     ax.legend(loc="best")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
 
 

@@ -7,7 +7,6 @@ viewer page (`brax.io.html`): open it in a browser (the viewer's scripts load fr
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 from typing import Optional
 
 import jax
@@ -20,6 +19,7 @@ from lfnd_jax import config as config_lib
 from lfnd_jax.demos import DemoError
 from lfnd_jax.envs import eval_env
 from lfnd_jax.evaluate import load_run_policy, parse_args
+from lfnd_jax.files import write_atomic
 from lfnd_jax.policy_io import Policy
 
 
@@ -51,9 +51,7 @@ def main(argv: Optional[list] = None) -> int:
     except (config_lib.ConfigError, DemoError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    out = Path(opts["out"])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(html.render(env.sys, states))
+    out = write_atomic(opts["out"], html.render(env.sys, states))
     print(f"{out}: {len(states) - 1} steps of {cfg.env.name} ({cfg.env.backend}), policy from {source}")
     return 0
 

@@ -242,3 +242,26 @@ def test_write_atomic_leaves_the_old_file_whole_when_a_write_fails(tmp_path, mon
         write_atomic(path, "partial")
     assert path.read_bytes() == b"\x00\x01"
     assert sorted(p.name for p in path.parent.iterdir()) == ["result.json"]
+
+
+def test_save_figure_writes_a_whole_png_or_keeps_the_old_one(tmp_path):
+    """A figure goes through `write_atomic`: a PNG in its place, and a figure that fails to
+    render leaves the previous file and no temporary."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lfnd_jax.files import save_figure
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [1, 0])
+    path = save_figure(fig, tmp_path / "curve.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    before = path.read_bytes()
+    ax.set_title("$\\unknowncommand$")  # mathtext cannot parse it: savefig raises
+    with pytest.raises(ValueError):
+        save_figure(fig, path)
+    plt.close(fig)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["curve.png"]

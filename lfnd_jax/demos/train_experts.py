@@ -61,7 +61,7 @@ def train_experts(overrides: list[str], out_dir: Optional[Path] = None, log=prin
     out_dir = Path(out_dir or POLICY_DIR / cfg.env.name)
     run_dir = out_dir / "run"
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+    write_atomic(run_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.structured(cfg)))
     env = make_env(cfg.env.name, cfg.env.backend)
     trainer = make_trainer(cfg, env)
     identity = run_identity(cfg, env)  # fixes the git revision now, before the training
