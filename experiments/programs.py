@@ -200,11 +200,10 @@ def run_program(
             progress(e + 1, before_s + train_seconds, metrics)
     done = len(snapshots)
     iteration = jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter)
-    if done < prog.num_evals and on_stop is not None:
-        stacked = jax.tree.map(lambda *x: np.stack(x, axis=2), *snapshots)
-        on_stop(partial.Saved(states, iteration, stacked, done, before_s + train_seconds))
-    t = time.time()
     padded = jax.tree.map(lambda *x: np.stack(x, axis=2), *(snapshots + [snapshots[-1]] * (prog.num_evals - done)))
+    if done < prog.num_evals and on_stop is not None:
+        on_stop(partial.Saved(states, iteration, jax.tree.map(lambda x: x[:, :, :done], padded), done, before_s + train_seconds))
+    t = time.time()
     evaluations = jax.device_get(compiled.evaluate(*padded))
     eval_seconds = time.time() - t
     metrics = {"iteration": iteration, "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations)}
