@@ -339,6 +339,15 @@ def write_json(path: Path, obj: Any) -> None:
     write_atomic(path, json.dumps(jsonable(obj), indent=1) + "\n")
 
 
+def write_result(out: Path, name: str, result: dict, markdown: Callable[[dict], str]) -> str:
+    """Write a benchmark's `out/<name>.json`, then `markdown(result)` as `out/<name>.md` (each
+    whole; the JSON first, so a failing summary keeps the figures); return the markdown."""
+    write_json(out / f"{name}.json", result)
+    md = markdown(result)
+    write_atomic(out / f"{name}.md", md + "\n")
+    return md
+
+
 def save_progress(s: dict, name: str, result: dict, running: str) -> None:
     """Write what is measured so far as out/<name>.json, marked `incomplete` with what was still
     running, so a command cut off by its time limit keeps it; `main` overwrites it at the end."""
@@ -377,8 +386,5 @@ def main(module: Any, name: str, argv: Optional[Sequence[str]] = None) -> int:
         return 2
     result = module.run(settings)
     out = Path(settings["out"])
-    write_json(out / f"{name}.json", result)
-    md = module.markdown(result)
-    write_atomic(out / f"{name}.md", md + "\n")
-    print(md, flush=True)
+    print(write_result(out, name, result, module.markdown), flush=True)
     return 0

@@ -46,8 +46,7 @@ def run(s: dict) -> tuple[dict, bool]:
     settings = {n: common.parse_settings([f"preset={s['preset']}", f"out={out}"], BENCHMARKS[n].PRESETS, n) for n in s["benchmarks"]}
 
     def save(name: str, result: dict, started: float) -> None:
-        common.write_json(out / f"{name}.json", result)
-        write_atomic(out / f"{name}.md", BENCHMARKS[name].markdown(result) + "\n")
+        common.write_result(out, name, result, BENCHMARKS[name].markdown)
         combined["results"][name] = result
         combined["wall_s"][name] = time.perf_counter() - started
 
