@@ -43,7 +43,7 @@ class NoiseRatioConfig:
     policies: Optional[str] = None  # None: the env's shipped policies
     out: str = "experiments/results/noise_ratio"
     deadline_s: Optional[float] = None  # as experiments.sweep's: wall seconds from the start for the programs, in turn
-    eval_reserve_s: float = 60.0  # kept back for a program's evaluation (deadline_s)
+    eval_reserve_s: float = 60.0  # kept back for the first program's evaluation, then from measured ones (deadline_s)
 
 
 def compared_methods(groups: dict[float, dict[str, dict]]) -> list[str]:

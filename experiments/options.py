@@ -50,7 +50,7 @@ class SweepConfig:
     merge_weightings: int = 1
     time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
     deadline_s: Optional[float] = None  # the sweep's wall seconds from its start; each program gets what is left of it
-    eval_reserve_s: float = 60.0  # kept back for a program's evaluation; none starts with less than twice it left (deadline_s)
+    eval_reserve_s: float = 60.0  # kept back for the first program's evaluation, then from measured ones (programs.eval_reserve); none starts with less than twice it left (deadline_s)
 
 
 class Variant(NamedTuple):

@@ -310,6 +310,22 @@ def program_budget(
     return True, left if time_budget_s is None else min(time_budget_s, left)
 
 
+def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], runs: int) -> float:
+    """Seconds to keep back for the evaluation of a program of `runs` runs (sets x seeds):
+    `configured_s` until a program of this sweep has been evaluated, then twice the slowest of
+    those evaluations (`measured`: (runs, seconds) each), scaled up to `runs` where it had fewer,
+    plus 10 s for writing. An evaluation costs the same however many chunks were trained (the
+    snapshots are padded to `num_evals`), so a measured one is a good guess for the next program
+    of the same env; the factor 2 covers the other processes' load on a shared card (an
+    evaluation on an H100 took 13-44 s beside one other process, 48-72 s beside three), and the
+    measurement replaces a configured reserve sized for the heaviest env (inverted_pendulum's
+    POfD on an H200 on 2026-12-22 was not started with 333 s left, under 2 x 180 s, after
+    evaluations of 23-34 s)."""
+    if not measured:
+        return configured_s
+    return 2.0 * max(seconds * max(1.0, runs / measured_runs) for measured_runs, seconds in measured) + 10.0
+
+
 class Group(NamedTuple):
     """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants' files."""
 
@@ -364,13 +380,16 @@ def sweep_groups(
     compile_seconds = time.time() - t
     if plans:
         log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
+    evaluated: list[tuple[int, float]] = []  # (runs, seconds) of each evaluation so far (eval_reserve)
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
-        start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), cfg.eval_reserve_s)
         in_program = list(dict.fromkeys(name for name, _ in runs))
         num_sets = len(runs) if uses_demos else 1
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
+        reserve = eval_reserve(cfg.eval_reserve_s, evaluated, num_sets * cfg.seeds)
+        start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
         if not start:
-            log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x eval_reserve_s)")
+            basis = "measured" if evaluated else "eval_reserve_s"
+            log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x {reserve:.0f} s kept back for its evaluation, {basis})")
             continue
         saved_at = partial.location(runs[0][1].dir, partial.fingerprint(
             program_key(variants[runs[0][0]].train_cfg), [(name, g.name) for name, g in runs], cfg.seeds, f"{cfg.policies}:{cfg.demo_seed}",
@@ -381,6 +400,7 @@ def sweep_groups(
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
         keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
         results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep)
+        evaluated.append((num_sets * cfg.seeds, run.eval_seconds))
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(

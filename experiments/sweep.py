@@ -30,9 +30,11 @@ far is evaluated and written with `stopped_early`, the report marks it with †,
 continues it from the states it stopped with, saved beside its results in `.partial/`
 (`experiments.partial`: same curves as a run through), `deadline_s` (the sweep's wall seconds
 from its start, compile included: the programs run one after another (IL's first: it trains in
-seconds), each with what is left of it after `eval_reserve_s`, default 60, for its evaluation
-(with `time_budget_s` too, the smaller of the two), and once less than twice `eval_reserve_s` is
-left the rest are not started and a rerun trains them; so a command's time goes to finishing
+seconds), each with what is left of it after a reserve for its evaluation (with `time_budget_s`
+too, the smaller of the two): `eval_reserve_s`, default 60, for the first program, then twice the
+slowest evaluation measured so far, scaled to the program's runs, plus 10 s
+(`programs.eval_reserve`); once less than twice the reserve is left the rest are not started and
+a rerun trains them; so a command's time goes to finishing
 programs, not to stopping all of them early). Each program prints a line per evaluation (env
 steps, SPS over its runs, the training return). Everything after `--` goes to the trainer's
 config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too, is checked

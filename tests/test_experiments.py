@@ -16,7 +16,7 @@ from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved, resolved_variants
 from experiments import partial
-from experiments.programs import compile_all, mean_per_eval, program, program_budget, rollouts_last, run_program
+from experiments.programs import compile_all, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -173,6 +173,19 @@ def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
     assert program_budget(7.0, None, 1000.0, 60.0) == (True, 7.0) and program_budget(None, None, 0.0, 60.0) == (True, None)
 
 
+def test_eval_reserve_is_the_configured_one_until_an_evaluation_is_measured():
+    """Hand-computed: nothing measured -> the configured 180 s; one 3-run evaluation of 30 s ->
+    2 x 30 + 10 = 70 s for a 3-run program, and for a 6-run one 2 x 30 x 6/3 + 10 = 130 s (never
+    scaled down: a 1-run program keeps 70 s); the slowest measurement counts (45 s -> 100 s), also
+    above the configured reserve (200 s -> 410 s)."""
+    assert eval_reserve(180.0, [], 3) == 180.0
+    assert eval_reserve(180.0, [(3, 30.0)], 3) == 70.0
+    assert eval_reserve(180.0, [(3, 30.0)], 6) == 130.0
+    assert eval_reserve(180.0, [(3, 30.0)], 1) == 70.0
+    assert eval_reserve(180.0, [(3, 30.0), (3, 45.0)], 3) == 100.0
+    assert eval_reserve(180.0, [(6, 200.0)], 6) == 410.0
+
+
 def test_il_runs_first_so_that_a_deadline_cannot_leave_it_out():
     """The table's programs in the study's order but IL's first (IL trains in seconds); the rest
     keep their order, the runs inside each program theirs."""
@@ -197,6 +210,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert sweep_main(args + ["deadline_s=1"] + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("not started") == 2 and "cartpole_ppo_nr0.2/linear10+log: not started" in out, out
+    assert out.count("(less than 2 x 60 s kept back for its evaluation, eval_reserve_s)") == 2, out
     assert not list(group.glob("*.json"))
     assert sweep_main(args + ["time_budget_s=1e-9"] + trainer) == 0
     out = capsys.readouterr().out
