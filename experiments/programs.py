@@ -1,6 +1,6 @@
 """The sweeps' training programs: each variant's seeds, demo sets and weightings `vmap`-ed in
 one program (`Program`: init, a chunk of iterations looped on the host, one evaluation of every
-chunk's policy), the programs compiled together, run, and their results written as
+chunk's policy), the programs compiled in the background, run, and their results written as
 `python -m experiments.sweep` describes (`sweep_groups`; also `experiments.noise_ratio`'s).
 `train_seeds` and `train_sets` are the same programs for other studies (noise identification).
 
@@ -70,12 +70,43 @@ class Program(NamedTuple):
     num_evals: int
 
 
+class Pending:
+    """A function compiling in the background (`compile_all`: `job` run on `pool`): calling it,
+    or reading its `out_info`, waits for its compile (and raises the compile's error, if any)."""
+
+    def __init__(self, pool: ThreadPoolExecutor, job: Callable[[], Any]) -> None:
+        self.ready_at: Optional[float] = None  # time.time() when the compile ended
+
+        def run():
+            compiled = job()
+            self.ready_at = time.time()
+            return compiled
+
+        self.future = pool.submit(run)
+
+    def __call__(self, *args):
+        return self.future.result()(*args)
+
+    @property
+    def out_info(self):
+        return self.future.result().out_info
+
+    def wait(self) -> float:
+        """`ready_at`, once the compile has ended."""
+        self.future.result()
+        return self.ready_at
+
+
 class Compiled(NamedTuple):
-    """A `Program`'s three functions, compiled."""
+    """A `Program`'s three functions, compiled (or compiling: `Pending`)."""
 
     init: Callable
     chunk: Callable
     evaluate: Callable
+
+    def ready_at(self) -> float:
+        """`time.time()` when the last of the three had compiled (waits for it)."""
+        return max(f.wait() for f in self)
 
 
 def batched(fn: Callable, in_axes: tuple) -> Callable:
@@ -140,19 +171,33 @@ def program_key(train_cfg) -> str:
 
 
 def compile_all(programs: Sequence[Program], workers: int, compiler_options: Optional[dict] = None) -> list[Compiled]:
-    """AOT-compile the programs' functions, `workers` programs at a time: tracing holds the GIL
-    but XLA compiles in parallel, so a study's variants cost about their tracing plus the longest
-    compile, not the sum of their compiles (~1 min each for an MJX env on the GPU)."""
+    """Start AOT-compiling the programs' functions in the background, `workers` programs' worth
+    at a time (their shapes, then `init`, `chunk` and `evaluate`), and return them at once as
+    `Pending` functions, queued in the order the programs run; a program's `evaluate` is needed
+    only after its training. So the first program trains as soon as its `init` and `chunk` have
+    compiled, while its `evaluate` and the later programs compile beside it (the host is idle
+    while a GPU trains; on a 2-core CPU the two share the cores). Tracing holds the GIL, XLA's
+    compiles do not, so the functions cost about their tracing plus the longest compile, not the
+    sum (an MJX program's ~1 min on the GPU, before 2026-12-22 its three functions one after
+    another)."""
+    pool = ThreadPoolExecutor(max(1, 4 * workers))
+    build = lambda fn, *args: fn.lower(*args).compile(compiler_options)
 
-    def one(p: Program) -> Compiled:
+    def shapes(p: Program) -> tuple[Any, Any]:
         states = jax.eval_shape(p.init, *p.args)
         _, (_, snapshot) = jax.eval_shape(p.chunk, states, p.demos)
-        snapshots = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[:2] + (p.num_evals,) + x.shape[2:], x.dtype), snapshot)
-        build = lambda fn, *args: fn.lower(*args).compile(compiler_options)
-        return Compiled(build(p.init, *p.args), build(p.chunk, states, p.demos), build(p.evaluate, *snapshots))
+        return states, jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[:2] + (p.num_evals,) + x.shape[2:], x.dtype), snapshot)
 
-    with ThreadPoolExecutor(max(1, workers)) as pool:
-        return list(pool.map(one, programs))
+    compiled = []
+    for p in programs:
+        shaped = pool.submit(shapes, p)
+        compiled.append(Compiled(
+            Pending(pool, lambda p=p: build(p.init, *p.args)),
+            Pending(pool, lambda p=p, shaped=shaped: build(p.chunk, shaped.result()[0], p.demos)),
+            Pending(pool, lambda p=p, shaped=shaped: build(p.evaluate, *shaped.result()[1])),
+        ))
+    pool.shutdown(wait=False)  # the submitted compiles go on; the threads end with them
+    return compiled
 
 
 class Run(NamedTuple):
@@ -375,11 +420,10 @@ def sweep_groups(
         joint = train_cfg.method.name in config_lib.JOINT_METHODS
         weights = [weight_spec_of(variants[name].train_cfg) for name, _ in runs] if joint else None
         plans.append((runs, sched, True, program(train_cfg, env, [g.demos for _, g in runs], cfg.seeds, weights)))
-    t = time.time()
+    compiling_since = time.time()
     compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
-    compile_seconds = time.time() - t
     if plans:
-        log(f"compiled {len(plans)} program(s), {cfg.compile_workers} at a time, in {compile_seconds:.1f} s")
+        log(f"compiling {len(plans)} program(s), {cfg.compile_workers} at a time; each trains once its init and chunk have compiled")
     evaluated: list[tuple[int, float]] = []  # (runs, seconds) of each evaluation so far (eval_reserve)
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
         in_program = list(dict.fromkeys(name for name, _ in runs))
@@ -388,6 +432,8 @@ def sweep_groups(
         reserve = eval_reserve(cfg.eval_reserve_s, evaluated, num_sets * cfg.seeds)
         start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
         if not start:
+            for f in fn:
+                f.future.cancel()  # unless already compiling
             basis = "measured" if evaluated else "eval_reserve_s"
             log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x {reserve:.0f} s kept back for its evaluation, {basis})")
             continue
@@ -401,6 +447,8 @@ def sweep_groups(
         keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
         results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep)
         evaluated.append((num_sets * cfg.seeds, run.eval_seconds))
+        compile_seconds = fn.ready_at() - compiling_since
+        log(f"{label}: its init, chunk and evaluate had compiled {compile_seconds:.1f} s after the compiles began")
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
             returns, noisy = g.demos.returns(), g.demos.noisy
             result = dict(

@@ -224,7 +224,10 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.count("stopped early before (1 of 2 evaluations)") == 3, out
     assert out.count("continues after evaluation 1 of 2") == 2 and "[1/2]" not in out, out
-    assert "compiled 2 program(s)" in out and not list((group / ".partial").iterdir())
+    assert "compiling 2 program(s)" in out and out.count("its init, chunk and evaluate had compiled") == 2, out
+    rl_compile = json.loads((group / "rl.json").read_text())["compile_seconds"]
+    assert rl_compile > 0 and f"cartpole_ppo_nr0.2/rl: its init, chunk and evaluate had compiled {rl_compile:.1f} s after" in out, out
+    assert not list((group / ".partial").iterdir())
     assert "cartpole_ppo_nr0.2/linear10+log: [2/2] 2,560 steps per run |" in out and "SPS over 4 runs" in out, out
     demos = load_demos(group / "demos_nr0.2_seed0.npz")
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 2
