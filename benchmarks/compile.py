@@ -6,12 +6,14 @@ For each of `programs`, starts a child process (`child=true`) twice with the sam
 `JAX_COMPILATION_CACHE_DIR` (min compile time 0): `cold` fills it, `warm` reads it. The child
 does what `lfnd_jax.host_loop.run` does before its first progress line, timing each phase from its
 own start (before `import jax`): import, build env + trainer, `lfnd_jax.host_loop.compile_loop`
-(what `run` calls: `init` run while `iterations` and `evaluate` compile concurrently), then the
-first `iterations` call (one iteration). `stored`: with the CLI's stored programs
+(what `run` calls: `init` run while `iterations` and `evaluate` compile concurrently; it returns
+once `iterations` has compiled, `evaluate` compiling on beside the training), then the first
+`iterations` call (one iteration). `stored`: with the CLI's stored programs
 (`lfnd_jax.program_cache`: `cold` exports them, `warm` reads them instead of tracing);
 `traced`: without them, as `host_loop.run` called from Python (every start traces).
 `time_to_first_iteration_s` is that call's end; `process_wall_s` is the parent's clock around
-the whole child, interpreter start-up included. Runs children before this process touches a
+the whole child, interpreter start-up and the end of `evaluate`'s compile (the child waits for
+it before it exits) included. Runs children before this process touches a
 device, so on a GPU the child gets the whole memory.
 """
 

@@ -46,7 +46,7 @@ class SweepConfig:
     noise_ratio: Optional[float] = None
     demo_seed: int = 0
     policies: Optional[str] = None  # None: the env's shipped policies (POLICY_DIR/<env>)
-    compile_workers: int = 6
+    compile_workers: int = 2  # functions compiling at once, in the order the programs need them (programs.compile_all)
     merge_weightings: int = 1
     time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
     deadline_s: Optional[float] = None  # the sweep's wall seconds from its start; each program gets what is left of it

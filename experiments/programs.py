@@ -171,16 +171,17 @@ def program_key(train_cfg) -> str:
 
 
 def compile_all(programs: Sequence[Program], workers: int, compiler_options: Optional[dict] = None) -> list[Compiled]:
-    """Start AOT-compiling the programs' functions in the background, `workers` programs' worth
-    at a time (their shapes, then `init`, `chunk` and `evaluate`), and return them at once as
-    `Pending` functions, queued in the order the programs run; a program's `evaluate` is needed
-    only after its training. So the first program trains as soon as its `init` and `chunk` have
-    compiled, while its `evaluate` and the later programs compile beside it (the host is idle
-    while a GPU trains; on a 2-core CPU the two share the cores). Tracing holds the GIL, XLA's
-    compiles do not, so the functions cost about their tracing plus the longest compile, not the
-    sum (an MJX program's ~1 min on the GPU, before 2026-12-22 its three functions one after
-    another)."""
-    pool = ThreadPoolExecutor(max(1, 4 * workers))
+    """Start AOT-compiling the programs' functions in the background, `workers` tasks at a time
+    (per program its shapes, then `init`, `chunk` and `evaluate`, queued in the order the
+    programs run), and return them at once as `Pending` functions. So a program trains as soon
+    as its `init` and `chunk` have compiled, while its `evaluate`, needed only after its
+    training, and the later programs compile beside it: the host is idle while a GPU trains
+    (before 2026-12-22 each program's three were compiled one after another, and every program
+    before the first trained). Tracing holds the GIL, XLA's compiles do not. On the 2-core
+    development CPU (2026-12-22, walker2d il + rl, `size=cpu`, one run each) the six functions
+    compiled in 146.7 s with 2 workers in this order, 160.7 s by the earlier one (6 workers);
+    `sweep_groups` waits for all of them there before training (the CPU has no idle cores)."""
+    pool = ThreadPoolExecutor(max(1, workers))
     build = lambda fn, *args: fn.lower(*args).compile(compiler_options)
 
     def shapes(p: Program) -> tuple[Any, Any]:
@@ -190,7 +191,7 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
 
     compiled = []
     for p in programs:
-        shaped = pool.submit(shapes, p)
+        shaped = pool.submit(shapes, p)  # queued before the tasks that wait for it: no deadlock
         compiled.append(Compiled(
             Pending(pool, lambda p=p: build(p.init, *p.args)),
             Pending(pool, lambda p=p, shaped=shaped: build(p.chunk, shaped.result()[0], p.demos)),
@@ -198,6 +199,15 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
         ))
     pool.shutdown(wait=False)  # the submitted compiles go on; the threads end with them
     return compiled
+
+
+def wait_for(*fns: Callable) -> float:
+    """Seconds spent waiting for those of `fns` that are still compiling (`Pending`)."""
+    t = time.time()
+    for fn in fns:
+        if isinstance(fn, Pending):
+            fn.wait()
+    return time.time() - t
 
 
 class Run(NamedTuple):
@@ -211,6 +221,7 @@ class Run(NamedTuple):
     train_seconds: float  # the chunks (compile excluded), those of the run continued included
     eval_seconds: float
     evals_before: int  # evaluations done by the run it continued (`start`), else 0
+    compile_wait_seconds: float  # waiting for its functions' compiles (`compile_all`), before the timed calls
 
 
 def run_program(
@@ -226,6 +237,7 @@ def run_program(
     the last to the compiled `num_evals`): on a GPU an evaluation is up to an episode of
     sequential env steps, so evaluating each chunk's policy on its own would cost an episode
     per evaluation (`Trainer.train`)."""
+    waited = wait_for(compiled.chunk) if start is not None else wait_for(compiled.init, compiled.chunk)
     if start is None:
         states, per_iter, snapshots, before_s = compiled.init(*prog.args), [], [], 0.0
     else:
@@ -248,11 +260,12 @@ def run_program(
     padded = jax.tree.map(lambda *x: np.stack(x, axis=2), *(snapshots + [snapshots[-1]] * (prog.num_evals - done)))
     if done < prog.num_evals and on_stop is not None:
         on_stop(partial.Saved(states, iteration, jax.tree.map(lambda x: x[:, :, :done], padded), done, before_s + train_seconds))
+    waited += wait_for(compiled.evaluate)
     t = time.time()
     evaluations = jax.device_get(compiled.evaluate(*padded))
     eval_seconds = time.time() - t
     metrics = {"iteration": iteration, "eval": jax.tree.map(lambda x: x[:, :, :done], evaluations)}
-    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, first)
+    return Run(states, metrics, done, before_s + train_seconds, eval_seconds, first, waited)
 
 
 def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
@@ -303,7 +316,7 @@ def run_variant(
     `evals_done` of `num_evals` evaluations."""
     t = time.time()
     run = run_program(compiled, prog, time_budget_s, progress, start, on_stop)
-    seconds = time.time() - t
+    seconds = time.time() - t - run.compile_wait_seconds
     done, steps_per_chunk = run.evals_done, sched.iters_per_eval * sched.env_steps_per_iter
     per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, done, sched.iters_per_eval))
     results = []
@@ -423,7 +436,11 @@ def sweep_groups(
     compiling_since = time.time()
     compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
     if plans:
-        log(f"compiling {len(plans)} program(s), {cfg.compile_workers} at a time; each trains once its init and chunk have compiled")
+        log(f"compiling {len(plans)} program(s), {cfg.compile_workers} functions at a time; each trains once its init and chunk have compiled")
+    if jax.default_backend() == "cpu":
+        # There the training would share the cores with the compiles: overlapping them gains
+        # little and slows the chunks that the progress lines and `sps` time.
+        wait_for(*(f for c in compiled for f in c))
     evaluated: list[tuple[int, float]] = []  # (runs, seconds) of each evaluation so far (eval_reserve)
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
         in_program = list(dict.fromkeys(name for name, _ in runs))
@@ -431,6 +448,9 @@ def sweep_groups(
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
         reserve = eval_reserve(cfg.eval_reserve_s, evaluated, num_sets * cfg.seeds)
         start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
+        if start:
+            wait_for(fn.init, fn.chunk)  # its training time counts from when it can train
+            start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
         if not start:
             for f in fn:
                 f.future.cancel()  # unless already compiling

@@ -18,9 +18,10 @@ a subset, default all of the study's), `env`, `algo`, `seeds` (count, seeds 0..n
 `noise_ratio` (none: the env's shipped set; else a set regenerated from the shipped expert and
 immature policies with `demo_seed`, saved beside the results), `policies` (a directory with the
 `expert.msgpack` and `immature.msgpack` to regenerate from instead of the shipped ones, e.g.
-`lfnd_jax.demos.train_experts`' out), `compile_workers` (how many variants' programs compile at
-once, default 6: they compile in the background, and each trains as soon as its `init` and
-`chunk` have compiled, its evaluation and the later programs compiling beside it), `merge_weightings` (1, the
+`lfnd_jax.demos.train_experts`' out), `compile_workers` (how many functions compile at once, default
+2: the programs' functions compile in the background in the order they are needed, and each
+program trains as soon as its `init` and `chunk` have compiled, its evaluation and the later
+programs compiling beside it), `merge_weightings` (1, the
 default: variants that differ only in their weighting — LfND's forms and deltas, LfND-noW —
 train in one program, their weightings `vmap`-ed as data like the sets: on a GPU an MJX step
 takes about as long for a few envs as for thousands, so they should cost little more than one

@@ -305,9 +305,12 @@ def compile_loop(
     """(state, iterations, evaluate): the loop's two programs AOT-compiled for the state's shapes,
     and `init(key, demos)` run when no (restored) `state` is given. `iterations(state)` passes
     the trainer's demo instances (`Trainer.demos`) as the program's argument. The three compile
-    concurrently, from abstract shapes: XLA compiles in parallel threads, so this takes about the
-    longest of them. With `programs` (one device only), the three come from stored exports
-    instead of being traced (`program_cache`)."""
+    concurrently, from abstract shapes (XLA compiles in parallel threads), and this returns once
+    `init` has run and `iterations` has compiled: `evaluate` is first needed after a chunk of
+    iterations, so it goes on compiling beside them and its first call waits for it (for
+    walker2d's MJX programs it is the larger of the two: a reset and a step against a step).
+    With `programs` (one device only), the three come from stored exports instead of being
+    traced (`program_cache`)."""
     demos = parallel.replicate(trainer.demos, shardings)
     if programs is None:
         abstract = jax.eval_shape(trainer.init, key, demos) if state is None else _shapes(state)
@@ -321,13 +324,17 @@ def compile_loop(
         compile_iterations = lambda: programs.compile("iterations", trainer.iterations, abstract, demos, donate_first=True)
         compile_evaluate = lambda: programs.compile("evaluate", trainer.evaluate, abstract, donate_first=True)
         start = lambda: programs.compile("init", trainer.init, key, demos)(key, demos) if state is None else jax.device_put(state)
-    with ThreadPoolExecutor(2) as pool:
-        iterations_job, evaluate_job = pool.submit(compile_iterations), pool.submit(compile_evaluate)
-        state = start()
-        compiled_iterations, evaluate = iterations_job.result(), evaluate_job.result()
+    pool = ThreadPoolExecutor(2)
+    iterations_job, evaluate_job = pool.submit(compile_iterations), pool.submit(compile_evaluate)
+    pool.shutdown(wait=False)  # the compiles go on; the threads end with them
+    state = start()
+    compiled_iterations = iterations_job.result()
 
     def iterations(state: TrainState) -> tuple[TrainState, dict]:
         return compiled_iterations(state, demos)
+
+    def evaluate(state: TrainState) -> tuple[TrainState, dict]:
+        return evaluate_job.result()(state)
 
     return state, iterations, evaluate
 
