@@ -201,6 +201,13 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
     return compiled
 
 
+def overlap_compiles() -> bool:
+    """Whether a sweep trains while its later functions compile: not on the CPU, where the
+    training would share the cores with the compiles (overlapping them gains little there and
+    slows the chunks that the progress lines and `sps` time)."""
+    return jax.default_backend() != "cpu"
+
+
 def wait_for(*fns: Callable) -> float:
     """Seconds spent waiting for those of `fns` that are still compiling (`Pending`)."""
     t = time.time()
@@ -437,9 +444,7 @@ def sweep_groups(
     compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
     if plans:
         log(f"compiling {len(plans)} program(s), {cfg.compile_workers} functions at a time; each trains once its init and chunk have compiled")
-    if jax.default_backend() == "cpu":
-        # There the training would share the cores with the compiles: overlapping them gains
-        # little and slows the chunks that the progress lines and `sps` time.
+    if not overlap_compiles():
         wait_for(*(f for c in compiled for f in c))
     evaluated: list[tuple[int, float]] = []  # (runs, seconds) of each evaluation so far (eval_reserve)
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):

@@ -16,6 +16,7 @@ from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved, resolved_variants
 from experiments import partial
+from experiments import programs as programs_lib
 from experiments.programs import compile_all, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
@@ -184,6 +185,23 @@ def test_eval_reserve_is_the_configured_one_until_an_evaluation_is_measured():
     assert eval_reserve(180.0, [(3, 30.0)], 1) == 70.0
     assert eval_reserve(180.0, [(3, 30.0), (3, 45.0)], 3) == 100.0
     assert eval_reserve(180.0, [(6, 200.0)], 6) == 410.0
+
+
+def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(tmp_path, monkeypatch, capsys):
+    """As on a GPU (`programs.overlap_compiles`), IL's program trains while RL's functions and
+    its own evaluation still compile: both results are written, each with the curves and final
+    returns of the same sweep in the CPU's order (all compiled first), and its compile time."""
+    args = ["study=table", "variants=il,rl", "env=cartpole", "seeds=1", "noise_ratio=0.2", POLICIES]
+    trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    assert sweep_main(args + [f"out={tmp_path / 'waits'}"] + trainer) == 0
+    monkeypatch.setattr(programs_lib, "overlap_compiles", lambda: True)
+    assert sweep_main(args + [f"out={tmp_path / 'overlaps'}"] + trainer) == 0
+    out = capsys.readouterr().out
+    assert out.count("its init, chunk and evaluate had compiled") == 4, out
+    for name in ("il", "rl"):
+        waits, overlaps = (json.loads((tmp_path / d / "cartpole_ppo_nr0.2" / f"{name}.json").read_text()) for d in ("waits", "overlaps"))
+        assert not overlaps["stopped_early"] and overlaps["compile_seconds"] > 0 and 0 < overlaps["seconds"]
+        np.testing.assert_array_equal(overlaps["eval_return"], waits["eval_return"])
 
 
 def test_il_runs_first_so_that_a_deadline_cannot_leave_it_out():
