@@ -29,7 +29,7 @@ from lfnd_jax import demos as demos_lib
 from lfnd_jax.demos import POLICY_DIR, Demonstrations, load_demos
 from lfnd_jax.envs import make_env
 from lfnd_jax.files import write_atomic
-from lfnd_jax.host_loop import train_return_text
+from lfnd_jax.host_loop import Pending, train_return_text, wait_for
 from lfnd_jax.provenance import git_revision
 from lfnd_jax.trainer import make_trainer
 from lfnd_jax.weighting import WeightSpec, method_form, weight_spec
@@ -68,33 +68,6 @@ class Program(NamedTuple):
     args: tuple
     demos: Optional[demos_lib.DemoInstances]  # the sets stacked (None for method=rl)
     num_evals: int
-
-
-class Pending:
-    """A function compiling in the background (`compile_all`: `job` run on `pool`): calling it,
-    or reading its `out_info`, waits for its compile (and raises the compile's error, if any)."""
-
-    def __init__(self, pool: ThreadPoolExecutor, job: Callable[[], Any]) -> None:
-        self.ready_at: Optional[float] = None  # time.time() when the compile ended
-
-        def run():
-            compiled = job()
-            self.ready_at = time.time()
-            return compiled
-
-        self.future = pool.submit(run)
-
-    def __call__(self, *args):
-        return self.future.result()(*args)
-
-    @property
-    def out_info(self):
-        return self.future.result().out_info
-
-    def wait(self) -> float:
-        """`ready_at`, once the compile has ended."""
-        self.future.result()
-        return self.ready_at
 
 
 class Compiled(NamedTuple):
@@ -206,15 +179,6 @@ def overlap_compiles() -> bool:
     training would share the cores with the compiles (overlapping them gains little there and
     slows the chunks that the progress lines and `sps` time)."""
     return jax.default_backend() != "cpu"
-
-
-def wait_for(*fns: Callable) -> float:
-    """Seconds spent waiting for those of `fns` that are still compiling (`Pending`)."""
-    t = time.time()
-    for fn in fns:
-        if isinstance(fn, Pending):
-            fn.wait()
-    return time.time() - t
 
 
 class Run(NamedTuple):

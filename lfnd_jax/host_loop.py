@@ -295,6 +295,43 @@ def _check_shared(run_dir: Path, latest: Optional[int]) -> None:
         )
 
 
+class Pending:
+    """A function compiling in the background (`job` run on `pool`; `compile_loop`,
+    `experiments.programs.compile_all`): calling it, or reading its `out_info`, waits for its
+    compile (and raises the compile's error, if any)."""
+
+    def __init__(self, pool: ThreadPoolExecutor, job: Callable[[], Any]) -> None:
+        self.ready_at: Optional[float] = None  # time.time() when the compile ended
+
+        def run():
+            compiled = job()
+            self.ready_at = time.time()
+            return compiled
+
+        self.future = pool.submit(run)
+
+    def __call__(self, *args):
+        return self.future.result()(*args)
+
+    @property
+    def out_info(self):
+        return self.future.result().out_info
+
+    def wait(self) -> float:
+        """`ready_at`, once the compile has ended."""
+        self.future.result()
+        return self.ready_at
+
+
+def wait_for(*fns: Callable) -> float:
+    """Seconds spent waiting for those of `fns` that are still compiling (`Pending`)."""
+    t = time.time()
+    for fn in fns:
+        if isinstance(fn, Pending):
+            fn.wait()
+    return time.time() - t
+
+
 def compile_loop(
     trainer: Trainer,
     key: jax.Array,
@@ -325,16 +362,13 @@ def compile_loop(
         compile_evaluate = lambda: programs.compile("evaluate", trainer.evaluate, abstract, donate_first=True)
         start = lambda: programs.compile("init", trainer.init, key, demos)(key, demos) if state is None else jax.device_put(state)
     pool = ThreadPoolExecutor(2)
-    iterations_job, evaluate_job = pool.submit(compile_iterations), pool.submit(compile_evaluate)
+    compiled_iterations, evaluate = Pending(pool, compile_iterations), Pending(pool, compile_evaluate)
     pool.shutdown(wait=False)  # the compiles go on; the threads end with them
     state = start()
-    compiled_iterations = iterations_job.result()
+    wait_for(compiled_iterations)
 
     def iterations(state: TrainState) -> tuple[TrainState, dict]:
         return compiled_iterations(state, demos)
-
-    def evaluate(state: TrainState) -> tuple[TrainState, dict]:
-        return evaluate_job.result()(state)
 
     return state, iterations, evaluate
 
@@ -389,6 +423,7 @@ def _loop(
                 f"non-finite {what} at iteration {e * sched.iters_per_eval + int(bad[0]) + 1}; "
                 f"last good checkpoint: {last or 'none'}"
             )
+        wait_for(evaluate)  # the first time, for the rest of its compile (not evaluation time)
         t = time.time()
         state, m_eval = evaluate(state)
         m_eval = jax.device_get(m_eval)
