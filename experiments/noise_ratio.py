@@ -9,9 +9,9 @@ a run-time argument), one group directory per ratio as `experiments.sweep` write
 per variant (a rerun trains only the ratios whose file is missing). Then the improvement ratio
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
 method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`;
-a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`) as in
-`experiments.sweep`: each program gets what is left of the wall-clock deadline and the rest wait
-for a rerun, so a piece of the study fits a device command.
+a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`,
+`train_while_compiling`) as in `experiments.sweep`: each program gets what is left of the
+wall-clock deadline and the rest wait for a rerun, so a piece of the study fits a device command.
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
 """
 
@@ -44,6 +44,7 @@ class NoiseRatioConfig:
     out: str = "experiments/results/noise_ratio"
     deadline_s: Optional[float] = None  # as experiments.sweep's: wall seconds from the start for the programs, in turn
     eval_reserve_s: float = 60.0  # kept back for the first program's evaluation, then from measured ones (deadline_s)
+    train_while_compiling: Optional[int] = None  # as experiments.sweep's (none: 1 but on the CPU)
 
 
 def compared_methods(groups: dict[float, dict[str, dict]]) -> list[str]:
@@ -83,6 +84,7 @@ def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
     sweep_cfg = SweepConfig(
         study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed,
         policies=cfg.policies, deadline_s=cfg.deadline_s, eval_reserve_s=cfg.eval_reserve_s,
+        train_while_compiling=cfg.train_while_compiling,
     )
     return ratios, sweep_cfg
 

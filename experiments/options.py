@@ -47,6 +47,7 @@ class SweepConfig:
     demo_seed: int = 0
     policies: Optional[str] = None  # None: the env's shipped policies (POLICY_DIR/<env>)
     compile_workers: int = 2  # functions compiling at once, in the order the programs need them (programs.compile_all)
+    train_while_compiling: Optional[int] = None  # 1: a program trains once its init and chunk have compiled; 0: once all have; none: 1 but on the CPU
     merge_weightings: int = 1
     time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
     deadline_s: Optional[float] = None  # the sweep's wall seconds from its start; each program gets what is left of it
@@ -80,6 +81,8 @@ def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
         raise config_lib.ConfigError(f"time_budget_s must be > 0 seconds (or none), got {cfg.time_budget_s:g}")
     if getattr(cfg, "deadline_s", None) is not None and cfg.deadline_s <= 0:
         raise config_lib.ConfigError(f"deadline_s must be > 0 seconds (or none), got {cfg.deadline_s:g}")
+    if getattr(cfg, "train_while_compiling", None) not in (None, 0, 1):
+        raise config_lib.ConfigError(f"train_while_compiling must be 0, 1 or none, got {cfg.train_while_compiling}")
     if getattr(cfg, "eval_reserve_s", 0.0) < 0:
         raise config_lib.ConfigError(f"eval_reserve_s must be >= 0 seconds, got {cfg.eval_reserve_s:g}")
     return cfg, trainer

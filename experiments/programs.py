@@ -174,11 +174,12 @@ def compile_all(programs: Sequence[Program], workers: int, compiler_options: Opt
     return compiled
 
 
-def overlap_compiles() -> bool:
-    """Whether a sweep trains while its later functions compile: not on the CPU, where the
-    training would share the cores with the compiles (overlapping them gains little there and
-    slows the chunks that the progress lines and `sps` time)."""
-    return jax.default_backend() != "cpu"
+def overlap_compiles(train_while_compiling: Optional[int] = None) -> bool:
+    """Whether a sweep trains while its later functions compile (its option
+    `train_while_compiling`, 0 or 1; none: not on the CPU, where the training would share the
+    cores with the compiles: overlapping them gains little there and slows the chunks that the
+    progress lines and `sps` time)."""
+    return jax.default_backend() != "cpu" if train_while_compiling is None else bool(train_while_compiling)
 
 
 class Run(NamedTuple):
@@ -405,10 +406,11 @@ def sweep_groups(
         weights = [weight_spec_of(variants[name].train_cfg) for name, _ in runs] if joint else None
         plans.append((runs, sched, True, program(train_cfg, env, [g.demos for _, g in runs], cfg.seeds, weights)))
     compiling_since = time.time()
-    compiled = compile_all([plan[-1] for plan in plans], cfg.compile_workers)
+    compiled, overlap = compile_all([plan[-1] for plan in plans], cfg.compile_workers), overlap_compiles(cfg.train_while_compiling)
     if plans:
-        log(f"compiling {len(plans)} program(s), {cfg.compile_workers} functions at a time; each trains once its init and chunk have compiled")
-    if not overlap_compiles():
+        when = "each trains once its init and chunk have compiled" if overlap else "all compile before the first trains"
+        log(f"compiling {len(plans)} program(s), {cfg.compile_workers} functions at a time; {when}")
+    if not overlap:
         wait_for(*(f for c in compiled for f in c))
     evaluated: list[tuple[int, float]] = []  # (runs, seconds) of each evaluation so far (eval_reserve)
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):

@@ -21,7 +21,9 @@ immature policies with `demo_seed`, saved beside the results), `policies` (a dir
 `lfnd_jax.demos.train_experts`' out), `compile_workers` (how many functions compile at once, default
 2: the programs' functions compile in the background in the order they are needed, and each
 program trains as soon as its `init` and `chunk` have compiled, its evaluation and the later
-programs compiling beside it), `merge_weightings` (1, the
+programs compiling beside it), `train_while_compiling` (none, the default: so on a GPU, while on
+the CPU, whose cores the compiles use, every function compiles before the first program trains;
+1 or 0 to choose), `merge_weightings` (1, the
 default: variants that differ only in their weighting — LfND's forms and deltas, LfND-noW —
 train in one program, their weightings `vmap`-ed as data like the sets: on a GPU an MJX step
 takes about as long for a few envs as for thousands, so they should cost little more than one

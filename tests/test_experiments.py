@@ -16,7 +16,6 @@ from experiments.noise_identification import main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved, resolved_variants
 from experiments import partial
-from experiments import programs as programs_lib
 from experiments.programs import compile_all, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
@@ -70,7 +69,7 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
 
 
-SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, merge_weightings, time_budget_s, deadline_s, eval_reserve_s"
+SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, train_while_compiling, merge_weightings, time_budget_s, deadline_s, eval_reserve_s"
 
 
 @pytest.mark.parametrize(
@@ -84,6 +83,7 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.sweep", ["time_budget_s=0"], "time_budget_s must be > 0 seconds (or none), got 0"),
         ("experiments.sweep", ["deadline_s=-5"], "deadline_s must be > 0 seconds (or none), got -5"),
         ("experiments.sweep", ["eval_reserve_s=-1"], "eval_reserve_s must be >= 0 seconds, got -1"),
+        ("experiments.sweep", ["train_while_compiling=2"], "train_while_compiling must be 0, 1 or none, got 2"),
         ("experiments.sweep", ["env=bogus"], "unknown env 'bogus'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
         ("experiments.sweep", ["--", "size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
         ("experiments.sweep", ["env=cartpole", "--", "foo=1"], "unknown config key 'foo' (python -m lfnd_jax.train --cfg job lists the keys)"),
@@ -187,15 +187,14 @@ def test_eval_reserve_is_the_configured_one_until_an_evaluation_is_measured():
     assert eval_reserve(180.0, [(6, 200.0)], 6) == 410.0
 
 
-def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(tmp_path, monkeypatch, capsys):
-    """As on a GPU (`programs.overlap_compiles`), IL's program trains while RL's functions and
+def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(tmp_path, capsys):
+    """As on a GPU (`train_while_compiling=1`, `programs.overlap_compiles`), IL's program trains while RL's functions and
     its own evaluation still compile: both results are written, each with the curves and final
     returns of the same sweep in the CPU's order (all compiled first), and its compile time."""
     args = ["study=table", "variants=il,rl", "env=cartpole", "seeds=1", "noise_ratio=0.2", POLICIES]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     assert sweep_main(args + [f"out={tmp_path / 'waits'}"] + trainer) == 0
-    monkeypatch.setattr(programs_lib, "overlap_compiles", lambda: True)
-    assert sweep_main(args + [f"out={tmp_path / 'overlaps'}"] + trainer) == 0
+    assert sweep_main(args + [f"out={tmp_path / 'overlaps'}", "train_while_compiling=1"] + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("its init, chunk and evaluate had compiled") == 4, out
     for name in ("il", "rl"):
