@@ -240,16 +240,19 @@ def run_program(
     return Run(states, metrics, done, before_s + train_seconds, eval_seconds, first, waited)
 
 
-def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int):
-    """`program` run to the end: (final states, metrics) on the host, leading axes [set, seed]."""
+def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: int, label: Optional[str] = None, log=print):
+    """`program` run to the end: (final states, metrics) on the host, leading axes [set, seed];
+    with a `label`, a progress line per evaluation (`progress_printer`)."""
     prog = program(train_cfg, env, sets, seeds)
-    run = run_program(compile_all([prog], 1)[0], prog)
+    runs = (1 if sets is None else len(sets)) * seeds
+    progress = None if label is None else progress_printer(label, config_lib.schedule(train_cfg), runs, log)
+    run = run_program(compile_all([prog], 1)[0], prog, progress=progress)
     return jax.device_get(run.states), run.metrics
 
 
-def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int):
+def train_seeds(train_cfg, env, demos: Optional[Demonstrations], seeds: int, label: Optional[str] = None, log=print):
     """`train_sets` on one set (None for method=rl): (final states, metrics), leading axis [seed]."""
-    return jax.tree.map(lambda x: x[0], train_sets(train_cfg, env, None if demos is None else [demos], seeds))
+    return jax.tree.map(lambda x: x[0], train_sets(train_cfg, env, None if demos is None else [demos], seeds, label, log))
 
 
 def mean_per_eval(x: np.ndarray) -> np.ndarray:

@@ -67,7 +67,7 @@ def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, valid: np
             )
         log(f"LfND's weights read from {path} (trained before), not trained again")
         return dict(meta, per_seed=per_seed, lfnd_final_return=final)
-    state, metrics = train_seeds(lfnd_cfg, env, demos, seeds)
+    state, metrics = train_seeds(lfnd_cfg, env, demos, seeds, "LfND", log)
     meta = dict(
         overrides=list(overrides), seeds=seeds, env_steps=sched.num_iterations * sched.env_steps_per_iter,
         device=jax.devices()[0].device_kind, git=git_revision(),
@@ -107,7 +107,7 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
 
     rows = []
     weight_groups = instance_groups(demos, per_seed.mean(axis=0), groups, sched.episode_length)
-    _, il_metrics = train_sets(il_cfg, env, weight_groups, seeds)
+    _, il_metrics = train_sets(il_cfg, env, weight_groups, seeds, f"IL on {groups} weight groups", log)
     for g, group in enumerate(weight_groups):
         curves = np.asarray(il_metrics["eval"]["eval_return"][g])  # [S, E]
         rows.append(dict(group=g + 1, **group.meta, il_mean=curves.mean(axis=1).tolist(), il_max=curves.max(axis=1).tolist(), il_final=curves[:, -1].tolist()))

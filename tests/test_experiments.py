@@ -310,11 +310,15 @@ def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, ca
     """LfND's averaged instance weights on a 50%-noisy cartpole set (the trainer's `demos=`) put
     the noisy trajectories' instances in the low-weight group; IL runs on each group; JSON, table
     and figure written. A rerun reads LfND's weights from `lfnd_weights.npz` instead of training
-    it again (same AUROCs); a rerun with other options is refused, naming the file."""
+    it again (same AUROCs); a rerun with other options is refused, naming the file. Each training
+    prints its progress."""
     demo_file = save_demos(noisy_demos, tmp_path / "demos.npz")
     args = ["env=cartpole", "algo=ppo", "seeds=2", "groups=2", f"out={tmp_path}"]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=1", f"demos={demo_file}"]
     assert noise_id_main(args + trainer) == 0
+    printed = capsys.readouterr().out
+    assert "LfND: [1/1] 2,560 steps per run | " in printed and "SPS over 2 runs" in printed, printed
+    assert "IL on 2 weight groups: [1/1] 2,560 steps per run | " in printed and "SPS over 4 runs" in printed, printed
     out = tmp_path / "cartpole_ppo"
     result = json.loads((out / "noise_identification.json").read_text())
     groups = result["groups"]
