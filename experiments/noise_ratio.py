@@ -125,10 +125,13 @@ def write(result: dict, out: Path) -> str:
     ax.set_xlabel("noise ratio")
     ax.set_ylabel("improvement ratio")
     ax.set_title(f"{result['env']} · {result['algo']}")
-    ax.legend(fontsize=8)
+    if result["improvement"]:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, out / f"{name}.png")
     plt.close(fig)
+    if not any(v is not None for values in result["improvement"].values() for v in values):
+        lines.append("\nNo ratio has both LfND's run and another method's yet (none started, or a deadline came first): a rerun with the same options trains what is missing.")
     if any(any(d) for d in marks.values()):
         lines.append("\n† LfND's or the method's run at that ratio was stopped by its time budget (`deadline_s`), so the two curves differ in length.")
     text = "\n".join(lines) + "\n"

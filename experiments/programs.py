@@ -359,6 +359,18 @@ def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], run
     return 2.0 * max(seconds * max(1.0, runs / measured_runs) for measured_runs, seconds in measured) + 10.0
 
 
+def check_same_run(path: Path, before: dict, overrides: list[str], seeds: int) -> None:
+    """`ConfigError` naming `path` if the result there is another run's (other trainer overrides
+    or seed count) than the one this sweep would write: skipping it as done, or continuing it,
+    would file that run's curves under this one's options."""
+    then, now = (before.get("overrides"), len(before.get("seeds", []))), (list(overrides), seeds)
+    if then != now:
+        raise config_lib.ConfigError(
+            f"{path}: the result of another run (overrides {then[0]}, {then[1]} seeds; this sweep's: {now[0]}, {now[1]} seeds); "
+            "move it away or choose another out="
+        )
+
+
 class Group(NamedTuple):
     """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants' files."""
 
@@ -392,6 +404,8 @@ def sweep_groups(
         for g in groups:
             path = g.dir / f"{name}.json"
             before = json.loads(path.read_text()) if path.exists() else None
+            if before is not None:
+                check_same_run(path, before, variants[name].overrides, cfg.seeds)
             if before is not None and not before.get("stopped_early", False):
                 log(f"{g.name}/{name}: done before, skipped")
             else:

@@ -8,7 +8,8 @@ seed=s` up to float rounding, which training amplifies), and writes
 `DIR/<env>_<algo>[_nr<ratio>]/<variant>.json` (eval-return curves per seed, per-evaluation
 means of the demo-weight metrics, timings and SPS, device, git revision, the overrides). A
 variant whose file exists (and was not stopped early) is skipped, so a study can be run in
-pieces that fit a time limit and resumed. `experiments.programs.sweep_groups` is the same on
+pieces that fit a time limit and resumed (a file of another run, with other trainer overrides or
+seed count, is an error naming it, not skipped). `experiments.programs.sweep_groups` is the same on
 several demo sets (`experiments.noise_ratio`'s ratios): the demo instances are a run-time
 argument of the trainer, so each variant trains every set it has not done yet, times every
 seed, in one program (`vmap(vmap(...))` over sets x seeds).

@@ -219,8 +219,9 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     starts none; a time budget stops every program after its first chunk, and the report marks
     those runs; the rerun continues them from their saved states (`experiments.partial`), with a
     progress line per evaluation; the two LfND weightings train in one program, and each one's
-    curves are a single-config `make_train_fn` run's; a rerun skips what is done; the report has
-    both tables and the figure."""
+    curves are a single-config `make_train_fn` run's; a rerun skips what is done, and one with
+    other seeds or overrides is refused, naming the file; the report has both tables and the
+    figure."""
     args = ["study=weighting", "variants=rl,linear10,log", "env=cartpole", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2", POLICIES]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     group = tmp_path / "cartpole_ppo_nr0.2"
@@ -263,6 +264,11 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     capsys.readouterr()
     assert sweep_main(args + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 3
+    assert sweep_main(args + ["seeds=3"] + trainer) == 2
+    assert capsys.readouterr().err.startswith(f"error: {group / 'rl.json'}: the result of another run (overrides ")
+    assert sweep_main(args + trainer + ["seed=1"]) == 2
+    err = capsys.readouterr().err
+    assert "the result of another run" in err and "'seed=1', 'method=rl'], 2 seeds)" in err, err
     text = report(tmp_path)
     assert "†" not in text
     assert "## Table 1" in text and "## Table 2" in text and "| cartpole_ppo_nr0.2 |" in text
@@ -403,6 +409,17 @@ def test_noise_ratio_table_marks_ratios_with_a_stopped_run(tmp_path):
     result = dict(env="cartpole", algo="ppo", ratios=[0.0, 0.5], improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
     text = write_noise_ratio(result, tmp_path)
     assert "| rl | 2.00 | 1.00 † |" in text and "stopped by its time budget" in text, text
+    assert "No ratio has both" not in text
+
+
+def test_noise_ratio_table_says_when_nothing_can_be_compared_yet(tmp_path):
+    """Only IL ran (LfND not started before the deadline): no ratio, and the table says a rerun trains the rest."""
+    groups = {0.5: {"il": {"eval_return": [[1.0]], "stopped_early": False}}}
+    result = dict(env="cartpole", algo="ppo", ratios=[0.5], improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
+    assert result["improvement"] == {"il": [None]}
+    text = write_noise_ratio(result, tmp_path)
+    assert "| il | – |" in text and "No ratio has both LfND's run and another method's yet" in text, text
+    assert (tmp_path / "cartpole_ppo_noise_ratio.png").exists()
 
 
 def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
@@ -437,6 +454,13 @@ def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
         ("table_cells.sh", ["540", "OUT", "walker:ppo:rl"], "cell 'walker:ppo:rl': unknown env 'walker'"),
         ("table_cells.sh", ["540", "OUT", "hopper:a2c:rl"], "cell 'hopper:a2c:rl': unknown algo 'a2c' (ppo or trpo)"),
         ("table_cells.sh", ["540", "OUT", "hopper:trpo:rl", "hopper:trpo:il,bc"], "cell 'hopper:trpo:il,bc': unknown variant 'bc'"),
+        ("table_cells.sh", ["540", "OUT", "bogus/hopper:trpo:rl"], "cell 'bogus/hopper:trpo:rl': unknown study 'bogus'"),
+        ("table_cells.sh", ["540", "OUT", "weighting/hopper:trpo:lfnd"], "cell 'weighting/hopper:trpo:lfnd': unknown variant 'lfnd'"),
+        ("table_cells.sh", ["540", "OUT", "weighting/hopper:trpo"], "cell 'weighting/hopper:trpo' is not weighting/ENV:ALGO:VARIANTS"),
+        ("table_cells.sh", ["540", "OUT", "noise_ratio/hopper:trpo:lfnd"], "is not noise_ratio/ENV:ALGO:VARIANTS:RATIOS"),
+        ("table_cells.sh", ["540", "OUT", "noise_ratio/hopper:trpo:rl:0.5"], "its variants must include lfnd"),
+        ("table_cells.sh", ["540", "OUT", "noise_ratio/hopper:trpo:lfnd:0.5,2"], "noise ratio '2' is not a number in [0, 1]"),
+        ("table_cells.sh", ["540", "OUT", "noise_identification/hopper:trpo:lfnd"], "is not noise_identification/ENV:ALGO"),
     ],
 )
 def test_gpu_scripts_refuse_bad_arguments_before_starting(tmp_path, script, args, message):
@@ -476,11 +500,42 @@ def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the
             assert f" deadline_s=515 eval_reserve_s={reserve} -- " in line, line
 
 
-def test_table_cells_knows_the_table_studys_variants():
-    """`table_cells.sh` checks variants before any Python starts, from a list of its own: it must
-    be `STUDIES["table"]`'s, or a cell would be refused (or passed) wrongly."""
+def test_table_cells_runs_the_studies_at_the_tables_sizes(tmp_path):
+    """A STUDY/ cell runs that study's CLI, at the table cells' sizes and with their deadline
+    (noise identification has none), into OUT/<study>, logging to OUT/<study>_<cell>.log (a
+    stand-in `python3` records the arguments: nothing trains)."""
+    bin_dir, calls, out_dir = tmp_path / "bin", tmp_path / "calls", tmp_path / "out"
+    bin_dir.mkdir()
+    calls.mkdir()
+    fake = bin_dir / "python3"
+    fake.write_text(f'#!/bin/bash\n[ "$1" = "-c" ] && exec {sys.executable} "$@"\necho "$*" > {calls}/$$\n')
+    fake.chmod(0o755)
+    cells = ["weighting/hopper:trpo:rl,log", "noise_ratio/walker2d:ppo:lfnd,il:0,0.5", "noise_identification/hopper:ppo"]
+    out = subprocess.run(
+        ["bash", str(ROOT / "experiments" / "table_cells.sh"), "540", str(out_dir), *cells, "--", "seed=1"],
+        capture_output=True, text=True, timeout=60, env=dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}"),
+    )
+    assert out.returncode == 0, out.stderr
+    sizes = "size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64"
+    trpo, ppo = "size.num_envs=512 size.batch_size=64", "size.num_envs=1024 size.batch_size=128"
+    deadline = "deadline_s=515 eval_reserve_s=90"
+    assert sorted(f.read_text().strip() for f in calls.iterdir()) == sorted([
+        f"-m experiments.sweep study=weighting variants=rl,log env=hopper algo=trpo seeds=3 out={out_dir}/weighting {deadline} -- {sizes} {trpo} seed=1",
+        f"-m experiments.noise_ratio variants=lfnd,il ratios=0,0.5 env=walker2d algo=ppo seeds=3 out={out_dir}/noise_ratio {deadline} -- {sizes} {ppo} seed=1",
+        f"-m experiments.noise_identification env=hopper algo=ppo seeds=3 out={out_dir}/noise_identification -- {sizes} {ppo} seed=1",
+    ])
+    assert sorted(p.name for p in out_dir.glob("*.log")) == [
+        "noise_identification_hopper_ppo.log", "noise_ratio_walker2d_ppo_lfnd_il_0_0.5.log", "weighting_hopper_trpo_rl_log.log",
+    ]
+
+
+def test_table_cells_knows_the_studies_variants():
+    """`table_cells.sh` checks variants before any Python starts, from lists of its own: they must
+    be `STUDIES["table"]`'s and `STUDIES["weighting"]`'s, or a cell would be refused (or passed)
+    wrongly."""
     from experiments.options import STUDIES
 
     text = (ROOT / "experiments" / "table_cells.sh").read_text()
-    line = next(x for x in text.splitlines() if x.startswith("methods="))
-    assert line.split('"')[1].split() == list(STUDIES["table"])
+    for name, study in (("methods", "table"), ("weightings", "weighting")):
+        line = next(x for x in text.splitlines() if x.startswith(f"{name}="))
+        assert line.split('"')[1].split() == list(STUDIES[study])
