@@ -199,6 +199,7 @@ class Run(NamedTuple):
 def run_program(
     compiled: Compiled, prog: Program, time_budget_s: Optional[float] = None, progress: Optional[Callable[[int, float, dict], None]] = None,
     start: Optional[partial.Saved] = None, on_stop: Optional[Callable[[partial.Saved], None]] = None,
+    on_evaluate: Optional[Callable[[int], None]] = None,
 ) -> Run:
     """`init` (or the states of `start`, a run stopped earlier, whose chunks are not run again),
     then `chunk` once per evaluation, each followed by `progress(evaluations done, training
@@ -208,7 +209,8 @@ def run_program(
     training (`experiments.partial`). Then every snapshot is evaluated in one call (padded with
     the last to the compiled `num_evals`): on a GPU an evaluation is up to an episode of
     sequential env steps, so evaluating each chunk's policy on its own would cost an episode
-    per evaluation (`Trainer.train`)."""
+    per evaluation (`Trainer.train`); `on_evaluate(snapshots)` is called before it (it can take
+    minutes: `evaluation_printer`)."""
     waited = wait_for(compiled.chunk) if start is not None else wait_for(compiled.init, compiled.chunk)
     if start is None:
         states, per_iter, snapshots, before_s = compiled.init(*prog.args), [], [], 0.0
@@ -232,6 +234,8 @@ def run_program(
     padded = jax.tree.map(lambda *x: np.stack(x, axis=2), *(snapshots + [snapshots[-1]] * (prog.num_evals - done)))
     if done < prog.num_evals and on_stop is not None:
         on_stop(partial.Saved(states, iteration, jax.tree.map(lambda x: x[:, :, :done], padded), done, before_s + train_seconds))
+    if on_evaluate is not None:
+        on_evaluate(done)
     waited += wait_for(compiled.evaluate)
     t = time.time()
     evaluations = jax.device_get(compiled.evaluate(*padded))
@@ -245,8 +249,9 @@ def train_sets(train_cfg, env, sets: Optional[Sequence[Demonstrations]], seeds: 
     with a `label`, a progress line per evaluation (`progress_printer`)."""
     prog = program(train_cfg, env, sets, seeds)
     runs = (1 if sets is None else len(sets)) * seeds
-    progress = None if label is None else progress_printer(label, config_lib.schedule(train_cfg), runs, log)
-    run = run_program(compile_all([prog], 1)[0], prog, progress=progress)
+    sched = config_lib.schedule(train_cfg)
+    progress, on_evaluate = (None, None) if label is None else (progress_printer(label, sched, runs, log), evaluation_printer(label, sched, runs, log))
+    run = run_program(compile_all([prog], 1)[0], prog, progress=progress, on_evaluate=on_evaluate)
     return jax.device_get(run.states), run.metrics
 
 
@@ -278,19 +283,27 @@ def progress_printer(label: str, sched, runs: int, log=print) -> Callable[[int, 
     return progress
 
 
+def evaluation_printer(label: str, sched, runs: int, log=print) -> Callable[[int], None]:
+    """`run_program`'s `on_evaluate`: a line saying what its one evaluation call runs."""
+    return lambda snapshots: log(
+        f"{label}: evaluating its {snapshots} snapshot(s) x {runs} run(s) in one call "
+        f"({sched.num_eval_envs} envs, up to {sched.episode_length} steps each)"
+    )
+
+
 def run_variant(
     compiled: Compiled, prog: Program, sched, num_sets: int, seeds: int, time_budget_s: Optional[float] = None,
     progress: Optional[Callable[[int, float, dict], None]] = None, start: Optional[partial.Saved] = None,
-    on_stop: Optional[Callable[[partial.Saved], None]] = None,
+    on_stop: Optional[Callable[[partial.Saved], None]] = None, on_evaluate: Optional[Callable[[int], None]] = None,
 ) -> tuple[list[dict], Run]:
     """Run one variant's compiled `program` (all seeds on every set; `run_program`, continuing
-    `start` if given, `on_stop` as there): per set, curves as lists [seed][evaluation]; and the
+    `start` if given, `on_stop` and `on_evaluate` as there): per set, curves as lists [seed][evaluation]; and the
     `Run`. `seconds` is this call, compile excluded; `train_seconds` and `sps` (training env
     steps per second over all the program's runs) count the chunks of the run it continued too,
     `evals_before` its evaluations; `stopped_early` says that the time budget ended it after
     `evals_done` of `num_evals` evaluations."""
     t = time.time()
-    run = run_program(compiled, prog, time_budget_s, progress, start, on_stop)
+    run = run_program(compiled, prog, time_budget_s, progress, start, on_stop, on_evaluate)
     seconds = time.time() - t - run.compile_wait_seconds
     done, steps_per_chunk = run.evals_done, sched.iters_per_eval * sched.env_steps_per_iter
     per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, done, sched.iters_per_eval))
@@ -453,7 +466,8 @@ def sweep_groups(
             log(f"{label}: continues after evaluation {saved.evals_done} of {sched.num_evals} ({saved_at})")
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
         keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
-        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep)
+        evaluating = evaluation_printer(label, sched, num_sets * cfg.seeds, log)
+        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep, evaluating)
         evaluated.append((num_sets * cfg.seeds, run.eval_seconds))
         compile_seconds = fn.ready_at() - compiling_since
         log(f"{label}: its init, chunk and evaluate had compiled {compile_seconds:.1f} s after the compiles began")

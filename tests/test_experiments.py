@@ -247,6 +247,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert rl_compile > 0 and f"cartpole_ppo_nr0.2/rl: its init, chunk and evaluate had compiled {rl_compile:.1f} s after" in out, out
     assert not list((group / ".partial").iterdir())
     assert "cartpole_ppo_nr0.2/linear10+log: [2/2] 2,560 steps per run |" in out and "SPS over 4 runs" in out, out
+    assert "cartpole_ppo_nr0.2/linear10+log: evaluating its 2 snapshot(s) x 4 run(s) in one call (" in out, out
     demos = load_demos(group / "demos_nr0.2_seed0.npz")
     assert demos.num_trajectories == 10 and demos.noisy.sum() == 2
     result = json.loads((group / "linear10.json").read_text())
@@ -325,6 +326,7 @@ def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, ca
     printed = capsys.readouterr().out
     assert "LfND: [1/1] 2,560 steps per run | " in printed and "SPS over 2 runs" in printed, printed
     assert "IL on 2 weight groups: [1/1] 2,560 steps per run | " in printed and "SPS over 4 runs" in printed, printed
+    assert "LfND: evaluating its 1 snapshot(s) x 2 run(s) in one call" in printed, printed
     out = tmp_path / "cartpole_ppo"
     result = json.loads((out / "noise_identification.json").read_text())
     groups = result["groups"]
