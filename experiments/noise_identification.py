@@ -16,6 +16,8 @@ Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`, and step 1's weigh
 instead of training LfND again, so the study fits two device commands where it does not fit one
 (another run's weights in that file are an error naming it). Seeds are 0..n-1. The demo set is
 the trainer's `demos=` (after `--`; a path or a shipped set's name), else the env's shipped set.
+The trainer's overrides go to both runs, but for LfND's own `method.*` keys (its weighting,
+`method.delta`, `method.bootstrap_truncated`, ...), which go to LfND alone.
 Every option, the trainer's too, is checked before the training (`experiments.weight_groups`)
 and jax are imported, so a typo costs half a second.
 """
@@ -44,12 +46,23 @@ class NoiseIdConfig:
     out: str = "experiments/results/noise_identification"
 
 
+def lfnd_only(override: str) -> bool:
+    """Whether a trainer override sets a `method.*` key that LfND reads and IL does not (the
+    weighting's: `method.weighting`, `method.delta`, `method.bootstrap_truncated`, ...)."""
+    key = override.split("=", 1)[0].lstrip("+~")
+    name = key.removeprefix("method.")
+    return key.startswith("method.") and name in config_lib.METHOD_KEYS["lfnd"] and name not in config_lib.METHOD_KEYS["il"]
+
+
 def checked_runs(cfg: NoiseIdConfig, trainer_overrides: list[str]) -> dict[str, Variant]:
-    """The LfND and IL runs' resolved configs; `ConfigError` for the first bad option, the
-    trainer's overrides included, before anything is built."""
+    """The LfND and IL runs' resolved configs, LfND's `method.*` settings (`lfnd_only`) given to
+    LfND alone; `ConfigError` for the first bad option, the trainer's overrides included, before
+    anything is built."""
     if cfg.groups < 2:
         raise config_lib.ConfigError(f"groups must be >= 2, got {cfg.groups}")
-    return resolved_variants(cfg.env, cfg.algo, trainer_overrides, {"lfnd": ["method=lfnd"], "il": ["method=il"]})
+    lfnd = resolved_variants(cfg.env, cfg.algo, trainer_overrides, {"lfnd": ["method=lfnd"]})
+    il = resolved_variants(cfg.env, cfg.algo, [o for o in trainer_overrides if not lfnd_only(o)], {"il": ["method=il"]})
+    return {**lfnd, **il}
 
 
 def write(result: dict, out_dir: Path) -> str:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fresh_main import run_main
 
-from experiments.noise_identification import main as noise_id_main
+from experiments.noise_identification import NoiseIdConfig, checked_runs, main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved, resolved_variants
 from experiments import partial
@@ -311,6 +311,17 @@ def test_report_sets_the_papers_cell_beside_ours(tmp_path):
     assert "| lfnd | 2139.25 ± 20.53 | 225.0 ± 150.0 | 3106.40 ± 27.44 | 400.0 ± 300.0 |" in beside, beside
     assert "Leader among the 2 variants run: Table 1 (mean): paper lfnd, ours rl; Table 2 (max): paper lfnd, ours rl." in beside
     assert "nr0.5" not in beside
+
+
+def test_noise_identification_gives_lfnds_own_settings_to_lfnd_alone():
+    """`method.weighting`, `method.delta`, `method.bootstrap_truncated` are LfND's: IL, which
+    reads none of them, trains without them instead of refusing them; a key both read goes to both."""
+    overrides = ["size=tiny", "method.weighting=log", "method.bootstrap_truncated=true", "method.demo_fits_scale=false"]
+    runs = checked_runs(NoiseIdConfig(env="cartpole", algo="ppo"), overrides)
+    lfnd, il = runs["lfnd"].train_cfg.method, runs["il"].train_cfg.method
+    assert (lfnd.name, lfnd.weighting, lfnd.bootstrap_truncated, lfnd.demo_fits_scale) == ("lfnd", "log", True, False)
+    assert (il.name, il.demo_fits_scale) == ("il", False)
+    assert not any(o.startswith(("method.weighting", "method.bootstrap")) for o in runs["il"].overrides)
 
 
 def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, capsys):
