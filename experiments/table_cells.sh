@@ -25,6 +25,8 @@
 # of the first's files) finishes what the first could not. The .partial folders hold every env's
 # state (tens of MB at these sizes): leave them out of what comes back
 # (`tar --exclude=.partial`).
+# Two cells must not train the same variant into the same folder (e.g. the same ENV:ALGO variant
+# twice, or noise_ratio cells sharing a ratio and a variant): they would race on its files.
 # Overrides after `--` go to every cell's trainer (after the sizes above, so they win).
 # Usage: experiments/table_cells.sh SECONDS OUT CELL [CELL ...] [-- TRAINER_OVERRIDES]
 set -u
