@@ -32,7 +32,7 @@ from typing import Optional
 
 import numpy as np
 
-from experiments.options import Variant, parse_options, resolved_variants, run_cli
+from experiments.options import Variant, override_key, parse_options, resolved_variants, run_cli
 from lfnd_jax import config as config_lib
 from lfnd_jax.files import save_figure, write_atomic
 
@@ -49,7 +49,7 @@ class NoiseIdConfig:
 def lfnd_only(override: str) -> bool:
     """Whether a trainer override sets a `method.*` key that LfND reads and IL does not (the
     weighting's: `method.weighting`, `method.delta`, `method.bootstrap_truncated`, ...)."""
-    key = override.split("=", 1)[0].lstrip("+~")
+    key = override_key(override)
     name = key.removeprefix("method.")
     return key.startswith("method.") and name in config_lib.METHOD_KEYS["lfnd"] and name not in config_lib.METHOD_KEYS["il"]
 

@@ -115,16 +115,17 @@ def resolved(overrides: list[str]) -> tuple[config_lib.TrainConfig, config_lib.S
     return train_cfg, config_lib.schedule(train_cfg)
 
 
-def _override_key(override: str) -> str:
+def override_key(override: str) -> str:
+    """The config key a Hydra override sets (`+method.delta=5` -> `method.delta`)."""
     return override.split("=", 1)[0].lstrip("+~")
 
 
 def _check_no_clash(trainer_overrides: list[str], name: str, own: list[str]) -> None:
     """A `ConfigError` for a trainer override that a variant's own overrides would replace
     (`-- method.delta=20` under the weighting study's linear10, which sets `method.delta=10`)."""
-    own_by_key = {_override_key(o): o for o in own}
+    own_by_key = {override_key(o): o for o in own}
     for override in trainer_overrides:
-        mine = own_by_key.get(_override_key(override))
+        mine = own_by_key.get(override_key(override))
         if mine is not None and mine != override:
             raise config_lib.ConfigError(
                 f"trainer override {override} would be replaced by variant {name}'s own {mine}: drop it, or leave {name} out (variants=)"
