@@ -358,8 +358,9 @@ def program_budget(
 
 def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], runs: int) -> float:
     """Seconds to keep back for the evaluation of a program of `runs` runs (sets x seeds):
-    `configured_s` until a program of this sweep has been evaluated, then twice the slowest of
-    those evaluations (`measured`: (runs, seconds) each), scaled up to `runs` where it had fewer,
+    `configured_s` until an evaluation has been measured (by a program of this sweep, or by the
+    results already in its groups on this kind of device: `earlier_evaluations`), then twice the
+    slowest of those evaluations (`measured`: (runs, seconds) each), scaled up to `runs` where it had fewer,
     plus 10 s for writing. An evaluation costs the same however many chunks were trained (the
     snapshots are padded to `num_evals`), so a measured one is a good guess for the next program
     of the same env; the factor 2 covers the other processes' load on a shared card (an
@@ -370,6 +371,19 @@ def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], run
     if not measured:
         return configured_s
     return 2.0 * max(seconds * max(1.0, runs / measured_runs) for measured_runs, seconds in measured) + 10.0
+
+
+def earlier_evaluations(results: Sequence[dict], device: str) -> list[tuple[int, float]]:
+    """(runs, seconds) of the evaluations that `results` (result JSONs already in a sweep's
+    groups, done or stopped early) measured on a `device` of this kind, for `eval_reserve`: a
+    sweep that continues programs stopped by an earlier command's deadline would otherwise keep
+    back only the configured reserve for their first evaluation (on an H100 on 2026-12-22, seven
+    humanoidstandup processes were killed while evaluating after the 210 s configured, twice, and
+    lost those commands' training; the first command's evaluations had taken 133-344 s)."""
+    return [
+        (r["sets_in_program"] * len(r["seeds"]), r["eval_seconds"])
+        for r in results if r.get("device") == device and "eval_seconds" in r
+    ]
 
 
 def check_same_run(path: Path, before: dict, overrides: list[str], seeds: int) -> None:
@@ -413,12 +427,14 @@ def sweep_groups(
         group_dir.mkdir(parents=True, exist_ok=True)
         groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
+    earlier: list[dict] = []  # the results already there, for their evaluations' timings
     for name, (_, train_cfg, sched) in variants.items():
         for g in groups:
             path = g.dir / f"{name}.json"
             before = json.loads(path.read_text()) if path.exists() else None
             if before is not None:
                 check_same_run(path, before, variants[name].overrides, cfg.seeds)
+                earlier.append(before)
             if before is not None and not before.get("stopped_early", False):
                 log(f"{g.name}/{name}: done before, skipped")
             else:
@@ -442,7 +458,7 @@ def sweep_groups(
         log(f"compiling {len(plans)} program(s), {cfg.compile_workers} functions at a time; {when}")
     if not overlap:
         wait_for(*(f for c in compiled for f in c))
-    evaluated: list[tuple[int, float]] = []  # (runs, seconds) of each evaluation so far (eval_reserve)
+    evaluated = earlier_evaluations(earlier, jax.devices()[0].device_kind)  # (runs, seconds) of each evaluation so far (eval_reserve)
     for (runs, sched, uses_demos, prog), fn in zip(plans, compiled):
         in_program = list(dict.fromkeys(name for name, _ in runs))
         num_sets = len(runs) if uses_demos else 1

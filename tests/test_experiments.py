@@ -16,7 +16,7 @@ from experiments.noise_identification import NoiseIdConfig, checked_runs, main a
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, resolved, resolved_variants
 from experiments import partial
-from experiments.programs import compile_all, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
+from experiments.programs import compile_all, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -203,6 +203,19 @@ def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(t
         np.testing.assert_array_equal(overlaps["eval_return"], waits["eval_return"])
 
 
+def test_earlier_results_evaluations_count_for_the_reserve_on_their_device_only():
+    """(runs, seconds) per result JSON measured on this kind of device: 2 sets x 3 seeds in 40 s,
+    1 x 3 in 25 s; the H200's and one without timings are left out."""
+    results = [
+        dict(device="NVIDIA H100 80GB HBM3", sets_in_program=2, seeds=[0, 1, 2], eval_seconds=40.0),
+        dict(device="NVIDIA H100 80GB HBM3", sets_in_program=1, seeds=[0, 1, 2], eval_seconds=25.0),
+        dict(device="NVIDIA H200", sets_in_program=1, seeds=[0, 1, 2], eval_seconds=99.0),
+        dict(device="NVIDIA H100 80GB HBM3", sets_in_program=1, seeds=[0]),
+    ]
+    assert earlier_evaluations(results, "NVIDIA H100 80GB HBM3") == [(6, 40.0), (3, 25.0)]
+    assert earlier_evaluations(results, "cpu") == []
+
+
 def test_il_runs_first_so_that_a_deadline_cannot_leave_it_out():
     """The table's programs in the study's order but IL's first (IL trains in seconds); the rest
     keep their order, the runs inside each program theirs."""
@@ -217,7 +230,8 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     """Three weighting-study variants, 2 seeds vmapped, on a demo set regenerated at noise ratio
     0.2 from the shipped pendulum policies on the cartpole: a deadline too close to start them
     starts none; a time budget stops every program after its first chunk, and the report marks
-    those runs; the rerun continues them from their saved states (`experiments.partial`), with a
+    those runs; with their evaluations measured at 1,000 s, a deadline of 100 s starts none (the
+reserve is the results' measured one); the rerun continues them from their saved states (`experiments.partial`), with a
     progress line per evaluation; the two LfND weightings train in one program, and each one's
     curves are a single-config `make_train_fn` run's; a rerun skips what is done, and one with
     other seeds or overrides is refused, naming the file; the report has both tables and the
@@ -238,6 +252,12 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert np.asarray(stopped["eval_return"]).shape == (2, 1) and stopped["env_steps"] == [1280]
     assert "cartpole_ppo_nr0.2/log 1,280 (1 of 2 evaluations)" in report(tmp_path)
     assert len(list((group / ".partial").iterdir())) == 2  # the two programs' states, for the rerun
+    for name in ("linear10", "log"):  # as if their 4-run evaluation had taken 1,000 s
+        path = group / f"{name}.json"
+        path.write_text(json.dumps(dict(json.loads(path.read_text()), eval_seconds=1000.0)))
+    assert sweep_main(args + ["deadline_s=100"] + trainer) == 0
+    out = capsys.readouterr().out
+    assert out.count("(less than 2 x 2010 s kept back for its evaluation, measured)") == 2, out
     assert sweep_main(args + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("stopped early before (1 of 2 evaluations)") == 3, out
