@@ -359,7 +359,7 @@ def program_budget(
 def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], runs: int) -> float:
     """Seconds to keep back for the evaluation of a program of `runs` runs (sets x seeds):
     `configured_s` until an evaluation has been measured (by a program of this sweep, or by the
-    results already in its groups on this kind of device: `earlier_evaluations`), then twice the
+    stopped programs it continues, on this kind of device: `earlier_evaluations`), then twice the
     slowest of those evaluations (`measured`: (runs, seconds) each), scaled up to `runs` where it had fewer,
     plus 10 s for writing. An evaluation costs the same however many chunks were trained (the
     snapshots are padded to `num_evals`), so a measured one is a good guess for the next program
@@ -374,15 +374,16 @@ def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], run
 
 
 def earlier_evaluations(results: Sequence[dict], device: str) -> list[tuple[int, float]]:
-    """(runs, seconds) of the evaluations that `results` (result JSONs already in a sweep's
-    groups, done or stopped early) measured on a `device` of this kind, for `eval_reserve`: a
-    sweep that continues programs stopped by an earlier command's deadline would otherwise keep
-    back only the configured reserve for their first evaluation (on an H100 on 2026-12-22, seven
-    humanoidstandup processes were killed while evaluating after the 210 s configured, twice, and
-    lost those commands' training; the first command's evaluations had taken 133-344 s)."""
+    """(runs, seconds) of the evaluations of the programs stopped early that a sweep continues
+    (`results`: the result JSONs already in its groups), measured on a `device` of this kind, for
+    `eval_reserve`: without them it would keep back only the configured reserve for their first
+    evaluation (on an H100 on 2026-12-22, seven humanoidstandup processes were killed while
+    evaluating after the 210 s configured, twice, and lost those commands' training; the first
+    command's evaluations had taken 133-344 s). Finished results are left out: copied in from
+    another command, they measured another load on the card."""
     return [
         (r["sets_in_program"] * len(r["seeds"]), r["eval_seconds"])
-        for r in results if r.get("device") == device and "eval_seconds" in r
+        for r in results if r.get("stopped_early") and r.get("device") == device and "eval_seconds" in r
     ]
 
 
@@ -427,7 +428,7 @@ def sweep_groups(
         group_dir.mkdir(parents=True, exist_ok=True)
         groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
-    earlier: list[dict] = []  # the results already there, for their evaluations' timings
+    earlier: list[dict] = []  # the results already there (earlier_evaluations)
     for name, (_, train_cfg, sched) in variants.items():
         for g in groups:
             path = g.dir / f"{name}.json"

@@ -16,15 +16,15 @@
 # runs with deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per CELL, at least 70 (the
 # processes share the card: on an H100 on 2026-12-21 an evaluation took 13-44 s beside one other
 # process, 48-72 s beside three, and one more than 80 s): its programs run in turn, each with
-# what is left after that reserve for its evaluation (until an evaluation is measured: then twice
-# the slowest measured + 10 s, experiments.programs.eval_reserve, the measurements of the JSONs
-# already in OUT from the same kind of card included), so a program writes its curve (marked
-# stopped_early if the deadline ended it) before the process is killed, and once less than twice
-# the reserve is left the rest are not started. humanoidstandup's evaluations are slow (1,000
-# steps of 64 envs per snapshot: 133-344 s beside six other processes on an H100 on 2026-12-22),
-# so run its cells three or four at a time, not seven. The sweeps skip variants whose JSON is complete
-# in OUT and continue a program stopped early from its states in OUT/<env>_<algo>/.partial
-# (experiments.partial), so a second command with the same OUT (on the same machine, or a copy
+# what is left after that reserve for its evaluation (until an evaluation is measured: then
+# twice the slowest measured + 10 s, experiments.programs.eval_reserve, those of the stopped
+# programs it continues, from their JSONs in OUT of the same kind of card, included), so a
+# program writes its curve (marked stopped_early if the deadline ended it) before the process is
+# killed, and once less than twice the reserve is left the rest are not started.
+# humanoidstandup's evaluations are slow (1,000 steps of 64 envs per snapshot: 133-344 s beside
+# six other processes on an H100 on 2026-12-22), so run its cells three or four at a time, not
+# seven. The sweeps skip variants whose JSON is complete in OUT and continue a program stopped
+# early from its states in OUT/<env>_<algo>/.partial (experiments.partial), so a second command with the same OUT (on the same machine, or a copy
 # of the first's files) finishes what the first could not. The .partial folders hold every env's
 # state (tens of MB at these sizes): leave them out of what comes back
 # (`tar --exclude=.partial`).

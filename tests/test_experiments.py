@@ -203,14 +203,16 @@ def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(t
         np.testing.assert_array_equal(overlaps["eval_return"], waits["eval_return"])
 
 
-def test_earlier_results_evaluations_count_for_the_reserve_on_their_device_only():
-    """(runs, seconds) per result JSON measured on this kind of device: 2 sets x 3 seeds in 40 s,
-    1 x 3 in 25 s; the H200's and one without timings are left out."""
+def test_stopped_results_evaluations_count_for_the_reserve_on_their_device_only():
+    """(runs, seconds) per stopped result measured on this kind of device: 2 sets x 3 seeds in
+    40 s, 1 x 3 in 25 s; a finished one, the H200's and one without timings are left out."""
+    h100 = dict(device="NVIDIA H100 80GB HBM3", stopped_early=True)
     results = [
-        dict(device="NVIDIA H100 80GB HBM3", sets_in_program=2, seeds=[0, 1, 2], eval_seconds=40.0),
-        dict(device="NVIDIA H100 80GB HBM3", sets_in_program=1, seeds=[0, 1, 2], eval_seconds=25.0),
-        dict(device="NVIDIA H200", sets_in_program=1, seeds=[0, 1, 2], eval_seconds=99.0),
-        dict(device="NVIDIA H100 80GB HBM3", sets_in_program=1, seeds=[0]),
+        dict(h100, sets_in_program=2, seeds=[0, 1, 2], eval_seconds=40.0),
+        dict(h100, sets_in_program=1, seeds=[0, 1, 2], eval_seconds=25.0),
+        dict(h100, sets_in_program=1, seeds=[0, 1, 2], eval_seconds=300.0, stopped_early=False),
+        dict(h100, device="NVIDIA H200", sets_in_program=1, seeds=[0, 1, 2], eval_seconds=99.0),
+        dict(h100, sets_in_program=1, seeds=[0]),
     ]
     assert earlier_evaluations(results, "NVIDIA H100 80GB HBM3") == [(6, 40.0), (3, 25.0)]
     assert earlier_evaluations(results, "cpu") == []
@@ -231,7 +233,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     0.2 from the shipped pendulum policies on the cartpole: a deadline too close to start them
     starts none; a time budget stops every program after its first chunk, and the report marks
     those runs; with their evaluations measured at 1,000 s, a deadline of 100 s starts none (the
-reserve is the results' measured one); the rerun continues them from their saved states (`experiments.partial`), with a
+reserve is what the stopped programs' evaluations took); the rerun continues them from their saved states (`experiments.partial`), with a
     progress line per evaluation; the two LfND weightings train in one program, and each one's
     curves are a single-config `make_train_fn` run's; a rerun skips what is done, and one with
     other seeds or overrides is refused, naming the file; the report has both tables and the
