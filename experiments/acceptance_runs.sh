@@ -10,8 +10,9 @@
 #   with_experts: all, and OUT/experts/humanoidstandup/, a GPU expert + immature policies and demo
 #           set to replace the CPU-trained ones shipped (training stops SECONDS - 270 s after it
 #           starts, then evaluates; algo.policy_scale=state, as the five GPU experts).
-# The sweeps are table_cells.sh's (its sizes, deadline_s = SECONDS - 25 and eval_reserve_s = 30 s a cell, >= 70;
-# logs OUT/{table,trpo}/sweep_<env>_<algo>_<variants>.log). They skip variants whose JSON is
+# The sweeps are table_cells.sh's (its sizes, deadline_s = SECONDS - 25 and eval_reserve_s =
+# 30 s a cell (60 for humanoidstandup's), >= 70; logs
+# OUT/{table,trpo}/sweep_<env>_<algo>_<variants>.log). They skip variants whose JSON is
 # complete in OUT, so a second command with the same OUT (a copy of the first's files) finishes
 # what the first could not, with all the time for the rest.
 # Usage: experiments/acceptance_runs.sh SECONDS OUT [all|table|trpo|with_experts]

@@ -509,9 +509,9 @@ def test_gpu_scripts_refuse_bad_arguments_before_starting(tmp_path, script, args
 
 
 def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the_card(tmp_path):
-    """Each cell's sweep gets deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per cell, at
-    least 70, and its share of the memory (here with a stand-in `python3` that records its
-    arguments: nothing trains)."""
+    """Each cell's sweep gets deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per cell (60
+    for humanoidstandup's, whose evaluations are slow), at least 70, and its share of the memory
+    (here with a stand-in `python3` that records its arguments: nothing trains)."""
     bin_dir, calls = tmp_path / "bin", tmp_path / "calls"
     bin_dir.mkdir()
     calls.mkdir()
@@ -523,7 +523,12 @@ def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the
     fake.chmod(0o755)
     env = dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}")
     script = str(ROOT / "experiments" / "table_cells.sh")
-    for cells, reserve, share in ((["hopper:trpo:rl"], 70, 0.9), (["hopper:trpo:rl"] * 4, 120, 0.225)):
+    cases = (
+        (["hopper:trpo:rl"], {"hopper": 70}, 0.9),
+        (["hopper:trpo:rl"] * 4, {"hopper": 120}, 0.225),
+        (["hopper:trpo:rl", "humanoidstandup:ppo:rl", "humanoidstandup:trpo:rl"], {"hopper": 90, "humanoidstandup": 180}, 0.3),
+    )
+    for cells, reserves, share in cases:
         for f in calls.iterdir():
             f.unlink()
         out = subprocess.run(["bash", script, "540", str(tmp_path / "out"), *cells], capture_output=True, text=True, timeout=60, env=env)
@@ -532,7 +537,8 @@ def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the
         assert len(lines) == len(cells)
         for line in lines:
             assert line.startswith(f"XLA_PYTHON_CLIENT_MEM_FRACTION={share} -m experiments.sweep"), line
-            assert f" deadline_s=515 eval_reserve_s={reserve} -- " in line, line
+            env_name = line.split(" env=")[1].split()[0]
+            assert f" deadline_s=515 eval_reserve_s={reserves[env_name]} -- " in line, line
 
 
 def test_table_cells_runs_the_studies_at_the_tables_sizes(tmp_path):
