@@ -481,6 +481,8 @@ def sweep_groups(
         saved = partial.load(saved_at, fn, log)
         if saved is not None:
             log(f"{label}: continues after evaluation {saved.evals_done} of {sched.num_evals} ({saved_at})")
+        most = "" if budget is None else f", at most {budget:.3g} s of it"
+        log(f"{label}: trains from {time.time() - compiling_since:.1f} s after the compiles began{most}")
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
         keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
         evaluating = evaluation_printer(label, sched, num_sets * cfg.seeds, log)

@@ -197,6 +197,7 @@ def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(t
     assert sweep_main(args + [f"out={tmp_path / 'overlaps'}", "train_while_compiling=1"] + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("its init, chunk and evaluate had compiled") == 4, out
+    assert out.count(" s after the compiles began\n") == 8 and "cartpole_ppo_nr0.2/rl: trains from " in out, out
     for name in ("il", "rl"):
         waits, overlaps = (json.loads((tmp_path / d / "cartpole_ppo_nr0.2" / f"{name}.json").read_text()) for d in ("waits", "overlaps"))
         assert not overlaps["stopped_early"] and overlaps["compile_seconds"] > 0 and 0 < overlaps["seconds"]
@@ -249,6 +250,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     assert sweep_main(args + ["time_budget_s=1e-9"] + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("stopped by its training budget (1e-09 s) after 1 of 2 evaluations") == 3, out
+    assert out.count(" s after the compiles began, at most 1e-09 s of it") == 2, out
     stopped = json.loads((group / "log.json").read_text())
     assert stopped["stopped_early"] and (stopped["evals_done"], stopped["num_evals"]) == (1, 2)
     assert np.asarray(stopped["eval_return"]).shape == (2, 1) and stopped["env_steps"] == [1280]
