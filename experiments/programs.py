@@ -361,9 +361,9 @@ def eval_reserve(configured_s: float, measured: Sequence[tuple[int, float]], run
     `configured_s` until an evaluation has been measured (by a program of this sweep, or by the
     stopped programs it continues, on this kind of device: `earlier_evaluations`), then twice
     the slowest of those evaluations (`measured`: (runs, seconds) each), scaled up to `runs`
-    where it had fewer, plus 10 s for writing. An evaluation costs the same however many chunks were trained (the
-    snapshots are padded to `num_evals`), so a measured one is a good guess for the next program
-    of the same env; the factor 2 covers the other processes' load on a shared card (an
+    where it had fewer, plus 10 s for writing. An evaluation costs the same however many chunks
+    were trained (the snapshots are padded to `num_evals`), so a measured one is a good guess
+    for the next program of the same env; the factor 2 covers the other processes' load on a shared card (an
     evaluation on an H100 took 13-44 s beside one other process, 48-72 s beside three), and the
     measurement replaces a configured reserve sized for the heaviest env (inverted_pendulum's
     POfD on an H200 on 2026-12-22 was not started with 333 s left, under 2 x 180 s, after

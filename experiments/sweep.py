@@ -38,8 +38,8 @@ from its start, compile included: the programs run one after another (IL's first
 seconds), each with what is left of it after a reserve for its evaluation (with `time_budget_s`
 too, the smaller of the two): `eval_reserve_s`, default 60, for the first program, then twice the
 slowest evaluation measured so far (by this sweep, or, on the same kind of device, by the stopped
-programs it continues, so that a rerun keeps back what their evaluation took), scaled to the program's runs, plus 10 s
-(`programs.eval_reserve`); once less than twice the reserve is left the rest are not started and
+programs it continues, so that a rerun keeps back what their evaluation took), scaled to the
+program's runs, plus 10 s (`programs.eval_reserve`); once less than twice the reserve is left the rest are not started and
 a rerun trains them; so a command's time goes to finishing
 programs, not to stopping all of them early). Each program prints a line per evaluation (env
 steps, SPS over its runs, the training return). Everything after `--` goes to the trainer's

@@ -16,19 +16,19 @@
 # runs with deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per CELL (60 for
 # humanoidstandup's, below), at least 70 (the processes share the card: on an H100 on
 # 2026-12-21 an evaluation took 13-44 s beside one other process, 48-72 s beside three, and one
-# more than 80 s): its programs run in turn, each with
-# what is left after that reserve for its evaluation (until an evaluation is measured: then
-# twice the slowest measured + 10 s, experiments.programs.eval_reserve, those of the stopped
-# programs it continues, from their JSONs in OUT of the same kind of card, included), so a
-# program writes its curve (marked stopped_early if the deadline ended it) before the process is
-# killed, and once less than twice the reserve is left the rest are not started.
-# humanoidstandup's evaluations are slow (1,000 steps of 64 envs per snapshot: 133-344 s beside
-# six other processes on an H100 on 2026-12-22, against 7-36 s for humanoid's), so its cells get
-# 60 s per CELL (at least 70); run them three or four at a time, not seven. The sweeps skip variants whose JSON is complete in OUT and continue a program stopped
-# early from its states in OUT/<env>_<algo>/.partial (experiments.partial), so a second command with the same OUT (on the same machine, or a copy
-# of the first's files) finishes what the first could not. The .partial folders hold every env's
-# state (tens of MB at these sizes): leave them out of what comes back
-# (`tar --exclude=.partial`).
+# more than 80 s): its programs run in turn, each with what is left after that reserve for its
+# evaluation (until an evaluation is measured: then twice the slowest measured + 10 s,
+# experiments.programs.eval_reserve, those of the stopped programs it continues, from their
+# JSONs in OUT of the same kind of card, included), so a program writes its curve (marked
+# stopped_early if the deadline ended it) before the process is killed, and once less than twice
+# the reserve is left the rest are not started. humanoidstandup's evaluations are slow (1,000
+# steps of 64 envs per snapshot: 133-344 s beside six other processes on an H100 on 2026-12-22,
+# against 7-36 s for humanoid's), so its cells get 60 s per CELL; run them three or four at a
+# time, not seven. The sweeps skip variants whose JSON is complete in OUT and continue a program
+# stopped early from its states in OUT/<env>_<algo>/.partial (experiments.partial), so a second
+# command with the same OUT (on the same machine, or a copy of the first's files) finishes what
+# the first could not. The .partial folders hold every env's state (tens of MB at these sizes):
+# leave them out of what comes back (`tar --exclude=.partial`).
 # Two cells must not train the same variant into the same folder (e.g. the same ENV:ALGO variant
 # twice, or noise_ratio cells sharing a ratio and a variant): they would race on its files.
 # Overrides after `--` go to every cell's trainer (after the sizes above, so they win).
@@ -81,10 +81,6 @@ parse_cell() {
 }
 for cell in "${cells[@]}"; do parse_cell "$cell"; done
 share=$(memory_share ${#cells[@]})
-reserve=$((30 * ${#cells[@]}))
-[ "$reserve" -ge 70 ] || reserve=70
-slow_reserve=$((60 * ${#cells[@]}))  # humanoidstandup's cells (the header says why)
-[ "$slow_reserve" -ge 70 ] || slow_reserve=70
 mkdir -p "$out"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$share PYTHONUNBUFFERED=1
 for cell in "${cells[@]}"; do
@@ -92,9 +88,11 @@ for cell in "${cells[@]}"; do
   case "$ALGO" in ppo) per_algo=(size.num_envs=1024 size.batch_size=128) ;; trpo) per_algo=(size.num_envs=512 size.batch_size=64) ;; esac
   sizes=(size=gpu size.num_minibatches=8 num_timesteps=2e6 size.num_evals=20 size.num_eval_envs=64 "${per_algo[@]}" "${REST[@]}")
   common=(env=$ENV algo=$ALGO seeds=${LFND_SEEDS:-3})
-  r=$reserve
-  [ "$ENV" = humanoidstandup ] && r=$slow_reserve
-  deadline=(deadline_s=$((T - 25)) eval_reserve_s=$r)
+  per_cell=30
+  [ "$ENV" = humanoidstandup ] && per_cell=60  # its evaluations are slow (the header says why)
+  reserve=$((per_cell * ${#cells[@]}))
+  [ "$reserve" -ge 70 ] || reserve=70
+  deadline=(deadline_s=$((T - 25)) eval_reserve_s=$reserve)
   case "$STUDY" in
     table) run=(experiments.sweep study=table variants=$VARIANTS "${common[@]}" out="$out" "${deadline[@]}") log=sweep_${ENV}_${ALGO}_${VARIANTS//,/_} ;;
     weighting) run=(experiments.sweep study=weighting variants=$VARIANTS "${common[@]}" out="$out/weighting" "${deadline[@]}") log=weighting_${ENV}_${ALGO}_${VARIANTS//,/_} ;;

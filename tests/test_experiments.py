@@ -235,8 +235,8 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     starts none; a time budget stops every program after its first chunk, and the report marks
     those runs; with their evaluations measured at 1,000 s, a deadline of 100 s starts none (the
     reserve is what the stopped programs' evaluations took); the rerun continues them from their
-    saved states (`experiments.partial`), with a progress line per evaluation; the two LfND weightings train in one program, and each one's
-    curves are a single-config `make_train_fn` run's; a rerun skips what is done, and one with
+    saved states (`experiments.partial`), with a progress line per evaluation; the two LfND
+    weightings train in one program, and each one's curves are a single-config `make_train_fn` run's; a rerun skips what is done, and one with
     other seeds or overrides is refused, naming the file; the report has both tables and the
     figure."""
     args = ["study=weighting", "variants=rl,linear10,log", "env=cartpole", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2", POLICIES]
