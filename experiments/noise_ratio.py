@@ -8,7 +8,8 @@ and every seed in ONE compiled program (the sets share their shape, and the demo
 a run-time argument), one group directory per ratio as `experiments.sweep` writes it; resumable
 per variant (a rerun trains only the ratios whose file is missing). Then the improvement ratio
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
-method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`;
+method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`,
+from every variant's file in DIR (those of other processes or runs too);
 a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`,
 `train_while_compiling`) as in `experiments.sweep`: each program gets what is left of the
 wall-clock deadline and the rest wait for a rerun, so a piece of the study fits a device command.
@@ -37,7 +38,7 @@ class NoiseRatioConfig:
     env: str = "walker2d"
     algo: str = "trpo"
     ratios: str = "0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1"
-    variants: Optional[str] = None  # a subset of the table study's; must include lfnd
+    variants: Optional[str] = None  # a subset of the table study's (the comparison reads every variant's files in out)
     seeds: int = 5
     demo_seed: int = 0
     policies: Optional[str] = None  # None: the env's shipped policies
@@ -74,13 +75,13 @@ def stopped_early(groups: dict[float, dict[str, dict]]) -> dict[str, list[bool]]
 
 def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
     """The noise ratios and the `table`-study sweep that trains on their sets; `ConfigError` for
-    `ratios` that are not numbers or `variants` without lfnd."""
+    `ratios` that are not numbers. `variants` may leave lfnd out: the comparison reads every
+    variant's file in `out`, so a process can train a piece of the study (one variant over all
+    ratios, in one program) beside another that trains LfND."""
     try:
         ratios = [float(r) for r in cfg.ratios.split(",")]
     except ValueError:
         raise config_lib.ConfigError(f"ratios must be a comma list of numbers, got '{cfg.ratios}'") from None
-    if cfg.variants is not None and "lfnd" not in cfg.variants.split(","):
-        raise config_lib.ConfigError("variants must include lfnd (the study compares LfND with the others)")
     sweep_cfg = SweepConfig(
         study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed,
         policies=cfg.policies, deadline_s=cfg.deadline_s, eval_reserve_s=cfg.eval_reserve_s,

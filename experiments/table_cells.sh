@@ -9,7 +9,9 @@
 #     pofd, lfnd; a process trains its variants' programs in turn), written to OUT/<env>_<algo>/;
 #   weighting/ENV:ALGO:VARIANTS (rl, one_zero, linear10, linear20, log): OUT/weighting/<env>_<algo>/;
 #   noise_ratio/ENV:ALGO:VARIANTS:RATIOS, e.g. noise_ratio/walker2d:trpo:rl,lfnd:0,0.5,1 (the
-#     table's variants, lfnd among them; ratios in [0, 1]): OUT/noise_ratio/<env>_<algo>_nr<ratio>/;
+#     table's variants; ratios in [0, 1]): OUT/noise_ratio/<env>_<algo>_nr<ratio>/, a variant's
+#     ratios in one program; the comparison with LfND reads every variant's files there, so cells
+#     may split the variants (noise_ratio/walker2d:trpo:lfnd:0,0.5,1 beside ...:pofd:0,0.5,1);
 #   noise_identification/ENV:ALGO: OUT/noise_identification/<env>_<algo>/ (it has no deadline:
 #     a command that ends while its IL trains keeps LfND's weights for the next).
 # Each process logs to OUT/<sweep|study>_<env>_<algo>[_<variants>[_<ratios>]].log. Each sweep
@@ -73,7 +75,6 @@ parse_cell() {
     [[ $known == *" $v "* ]] || { echo "$0: cell '$cell': unknown variant '$v' (of:$known)" >&2; exit 2; }
   done
   if [ "$STUDY" = noise_ratio ]; then
-    [[ ",$VARIANTS," == *,lfnd,* ]] || { echo "$0: cell '$cell': the noise-ratio study compares LfND with the others: its variants must include lfnd" >&2; exit 2; }
     for r in ${RATIOS//,/ }; do
       [[ $r =~ ^(0(\.[0-9]+)?|1(\.0+)?|\.[0-9]+)$ ]] || { echo "$0: cell '$cell': noise ratio '$r' is not a number in [0, 1]" >&2; exit 2; }
     done

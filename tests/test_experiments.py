@@ -110,7 +110,6 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
             "method.lam is for method=lfnd/lfnd_now",
         ),
         ("experiments.noise_ratio", ["ratios=0,a"], "ratios must be a comma list of numbers, got '0,a'"),
-        ("experiments.noise_ratio", ["variants=rl,il"], "variants must include lfnd (the study compares LfND with the others)"),
         ("experiments.noise_ratio", ["variants=rl,lfnd,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
         ("experiments.noise_ratio", ["--", "algo=sac"], "unknown algo 'sac'; valid: ppo, trpo"),
         ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, out (trainer overrides go after --)"),
@@ -433,7 +432,10 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     capsys.readouterr()
     assert noise_ratio_main(args + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 4
-    assert noise_ratio_main(["variants=rl,il"]) == 2
+    # a piece of the study without lfnd (as a process beside LfND's trains it) compares from every file in out
+    assert noise_ratio_main([a for a in args if not a.startswith("variants=")] + ["variants=rl"] + trainer) == 0
+    assert capsys.readouterr().out.count("done before, skipped") == 2
+    assert json.loads((tmp_path / "cartpole_ppo_noise_ratio.json").read_text())["improvement"] == result["improvement"]
 
 
 def test_noise_ratio_table_marks_ratios_with_a_stopped_run(tmp_path):
@@ -495,7 +497,6 @@ def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
         ("table_cells.sh", ["540", "OUT", "weighting/hopper:trpo:lfnd"], "cell 'weighting/hopper:trpo:lfnd': unknown variant 'lfnd'"),
         ("table_cells.sh", ["540", "OUT", "weighting/hopper:trpo"], "cell 'weighting/hopper:trpo' is not weighting/ENV:ALGO:VARIANTS"),
         ("table_cells.sh", ["540", "OUT", "noise_ratio/hopper:trpo:lfnd"], "is not noise_ratio/ENV:ALGO:VARIANTS:RATIOS"),
-        ("table_cells.sh", ["540", "OUT", "noise_ratio/hopper:trpo:rl:0.5"], "its variants must include lfnd"),
         ("table_cells.sh", ["540", "OUT", "noise_ratio/hopper:trpo:lfnd:0.5,2"], "noise ratio '2' is not a number in [0, 1]"),
         ("table_cells.sh", ["540", "OUT", "noise_identification/hopper:trpo:lfnd"], "is not noise_identification/ENV:ALGO"),
     ],
