@@ -10,6 +10,7 @@ options (`experiments.options`) are checked.
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import json
 import time
@@ -37,22 +38,40 @@ from lfnd_jax.weighting import WeightSpec, method_form, weight_spec
 ITERATION_STATS = ("train_episode_return", "demo_weight_mean", "demo_weight_pos_frac", "demo_auroc")
 
 
-def demo_set(cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int) -> Demonstrations:
+def demo_set(
+    cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int, log=print
+) -> Demonstrations:
     """The env's shipped set (`noise_ratio` None), or one regenerated at `noise_ratio` from the
-    shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`."""
+    shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`.
+    Processes that need the same set (a study's cells side by side, each one variant) take turns
+    on a lock file beside it: one generates it, the others wait and load it. Each generating it
+    compiles the same rollouts at once: on an H100 machine on 2026-12-23 four noise-ratio
+    processes (beside two others), each generating the same three sets, began their programs'
+    compiles about 430 s into a 515 s deadline (5-20 s in once the sets were on disk)."""
     if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
     from lfnd_jax.demos.__main__ import DemosConfig, make_demos
 
     path = group_dir / f"demos_nr{noise_ratio:g}_seed{cfg.demo_seed}.npz"
-    if path.exists():
-        return load_demos(path, env.observation_size, env.action_size, episode_length)
-    policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
-    demos_cfg = DemosConfig(
-        env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
-        expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
-    )
-    return make_demos(demos_cfg)[0]
+    lock_path = path.with_suffix(".lock")
+    with open(lock_path, "a") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log(f"{group_dir.name}: waiting for another process to write {path.name}")
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.exists():
+            return load_demos(path, env.observation_size, env.action_size, episode_length)
+        policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
+        demos_cfg = DemosConfig(
+            env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
+            expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
+        )
+        started = time.time()
+        demos = make_demos(demos_cfg)[0]
+        lock_path.unlink()  # a process that opens it later finds the set written
+        log(f"{group_dir.name}: {path.name} generated in {time.time() - started:.1f} s")
+        return demos
 
 
 class Program(NamedTuple):
@@ -426,7 +445,7 @@ def sweep_groups(
         name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
         group_dir = Path(cfg.out) / name
         group_dir.mkdir(parents=True, exist_ok=True)
-        groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length)))
+        groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length, log)))
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
     earlier: list[dict] = []  # the results already there (earlier_evaluations)
     for name, (_, train_cfg, sched) in variants.items():

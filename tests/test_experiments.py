@@ -1,9 +1,13 @@
 """The experiment scripts' plumbing: the results table of several run directories."""
 
+import fcntl
 import json
 import os
+import shutil
 import subprocess
 import sys
+import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -14,9 +18,9 @@ from fresh_main import run_main
 
 from experiments.noise_identification import NoiseIdConfig, checked_runs, main as noise_id_main
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
-from experiments.options import STUDIES, resolved, resolved_variants
+from experiments.options import STUDIES, SweepConfig, resolved, resolved_variants
 from experiments import partial
-from experiments.programs import compile_all, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
+from experiments.programs import compile_all, demo_set, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -201,6 +205,36 @@ def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(t
         waits, overlaps = (json.loads((tmp_path / d / "cartpole_ppo_nr0.2" / f"{name}.json").read_text()) for d in ("waits", "overlaps"))
         assert not overlaps["stopped_early"] and overlaps["compile_seconds"] > 0 and 0 < overlaps["seconds"]
         np.testing.assert_array_equal(overlaps["eval_return"], waits["eval_return"])
+
+
+def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path):
+    """A study's cells side by side need the same noise-ratio sets: the first to come generates
+    a set (and removes its lock file), one that comes while the lock is held waits and then loads
+    what was written instead of compiling the same rollouts."""
+    cfg = SweepConfig(env="cartpole", policies=POLICIES.split("=", 1)[1])
+    env = make_env("cartpole")
+    first, second = [], []
+    (tmp_path / "a").mkdir()
+    made = demo_set(cfg, 0.2, env, None, tmp_path / "a", 200, first.append)
+    path = tmp_path / "a" / "demos_nr0.2_seed0.npz"
+    assert path.exists() and not path.with_suffix(".lock").exists()
+    assert len(first) == 1 and first[0].startswith("a: demos_nr0.2_seed0.npz generated in "), first
+
+    other = tmp_path / "b"
+    other.mkdir()
+    result = {}
+    with open(other / "demos_nr0.2_seed0.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # another process generating it
+        waiter = threading.Thread(target=lambda: result.update(demos=demo_set(cfg, 0.2, env, None, other, 200, second.append)))
+        waiter.start()
+        deadline = time.time() + 60
+        while not second and time.time() < deadline:
+            time.sleep(0.05)
+        assert second == ["b: waiting for another process to write demos_nr0.2_seed0.npz"]
+        shutil.copy(path, other / path.name)  # what the other process writes
+    waiter.join(60)
+    assert second == ["b: waiting for another process to write demos_nr0.2_seed0.npz"]  # loaded, not generated
+    np.testing.assert_array_equal(result["demos"].observations, made.observations)
 
 
 def test_stopped_results_evaluations_count_for_the_reserve_on_their_device_only():
