@@ -10,8 +10,12 @@ instances from bad ones?
 3. The instances, sorted by mean weight, are cut into `groups` equal groups; IL (`method=il`,
    same trainer settings) trains on each group alone, `seeds` seeds each, all groups and seeds in
    one program (the groups are packed to one shape); its mean / max / final eval return per
-   group is the study's figure.
-Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}`, and step 1's weights to
+   group is the study's figure. `group_by=trajectory` (beyond the paper) cuts whole
+   trajectories, sorted by their mean weight, into the groups instead (`groups` must divide
+   their number): a per-instance sort also sorts by time step (an episode's last steps have a
+   cut-off return-to-go), so its groups are not demo sets of one kind.
+Writes `DIR/<env>_<algo>/noise_identification.{json,md,png}` (`noise_identification_by_trajectory.*`
+for trajectory groups), and step 1's weights to
 `lfnd_weights.npz` there as soon as LfND is trained: a rerun with the same options reads them
 instead of training LfND again, so the study fits two device commands where it does not fit one
 (another run's weights in that file are an error naming it). Seeds are 0..n-1. The demo set is
@@ -43,7 +47,17 @@ class NoiseIdConfig:
     algo: str = "trpo"
     seeds: int = 5
     groups: int = 10
+    group_by: str = "instance"  # or "trajectory": groups of whole trajectories (beyond the paper; weight_groups.trajectory_groups)
     out: str = "experiments/results/noise_identification"
+
+
+GROUP_BY = ("instance", "trajectory")
+
+
+def output_stem(group_by: str) -> str:
+    """The result files' name: the paper's instance groups, or `_by_trajectory`, so both can sit
+    beside one `lfnd_weights.npz` (the second run trains IL only)."""
+    return "noise_identification" + ("_by_trajectory" if group_by == "trajectory" else "")
 
 
 def lfnd_only(override: str) -> bool:
@@ -60,6 +74,8 @@ def checked_runs(cfg: NoiseIdConfig, trainer_overrides: list[str]) -> dict[str, 
     anything is built."""
     if cfg.groups < 2:
         raise config_lib.ConfigError(f"groups must be >= 2, got {cfg.groups}")
+    if cfg.group_by not in GROUP_BY:
+        raise config_lib.ConfigError(f"group_by must be one of {', '.join(GROUP_BY)}, got '{cfg.group_by}'")
     lfnd = resolved_variants(cfg.env, cfg.algo, trainer_overrides, {"lfnd": ["method=lfnd"]})
     il = resolved_variants(cfg.env, cfg.algo, [o for o in trainer_overrides if not lfnd_only(o)], {"il": ["method=il"]})
     return {**lfnd, **il}
@@ -73,7 +89,8 @@ def write(result: dict, out_dir: Path) -> str:
     import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_atomic(out_dir / "noise_identification.json", json.dumps(result))
+    stem = output_stem(result["group_by"])
+    write_atomic(out_dir / f"{stem}.json", json.dumps(result))
     stat = lambda row, k: (np.mean(row[k]), np.std(row[k]))
     lines = [
         f"# Noise identification: {result['env']}, {result['algo']}, {len(result['seeds'])} seeds, {result['env_steps']:,} env steps "
@@ -82,6 +99,7 @@ def write(result: dict, out_dir: Path) -> str:
            f"; LfND's weights from an earlier command: device {result['lfnd_device']}, git {result['lfnd_git']}")
         + ")\n",
         f"AUROC of per-trajectory mean weights (clean vs noisy), per seed: {', '.join(f'{a:.2f}' for a in result['auroc'])}\n",
+        *(["IL's groups are of whole trajectories (`group_by=trajectory`), not the paper's instance groups.\n"] if result["group_by"] == "trajectory" else []),
         "| group (low → high weight) | mean weight | noisy fraction | IL mean | IL max | IL final |",
         "|---|---|---|---|---|---|",
     ]
@@ -89,19 +107,19 @@ def write(result: dict, out_dir: Path) -> str:
         cells = [f"{m:.1f} ± {s:.1f}" for m, s in (stat(row, k) for k in ("il_mean", "il_max", "il_final"))]
         lines.append(f"| {row['group']} | {row['mean_weight']:.3f} | {row['noisy_fraction']:.2f} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
-    write_atomic(out_dir / "noise_identification.md", text)
+    write_atomic(out_dir / f"{stem}.md", text)
     fig, ax = plt.subplots(figsize=(6, 4))
     groups = [r["group"] for r in result["groups"]]
     for k in ("il_mean", "il_max", "il_final"):
         ax.plot(groups, [np.mean(r[k]) for r in result["groups"]], marker="o", label=k.replace("il_", "IL "))
     ax.axhline(result["demo_return_clean"], color="g", ls="--", lw=1, label="clean demos")
     ax.axhline(result["demo_return_noisy"], color="r", ls=":", lw=1, label="noisy demos")
-    ax.set_xlabel("instance group, by LfND's mean weight (low → high)")
+    ax.set_xlabel(f"{'trajectory' if result['group_by'] == 'trajectory' else 'instance'} group, by LfND's mean weight (low → high)")
     ax.set_ylabel("eval return")
     ax.set_title(f"{result['env']} · {result['algo']}")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    save_figure(fig, out_dir / "noise_identification.png")
+    save_figure(fig, out_dir / f"{stem}.png")
     plt.close(fig)
     return text
 
@@ -113,7 +131,8 @@ def main(argv: Optional[list] = None) -> int:
         from experiments.weight_groups import noise_identification  # jax's import takes seconds: only once every option is checked
 
         out_dir = Path(cfg.out) / f"{cfg.env}_{cfg.algo}"
-        print(write(noise_identification(runs, cfg.seeds, cfg.groups, weights_path=out_dir / "lfnd_weights.npz"), out_dir))
+        result = noise_identification(runs, cfg.seeds, cfg.groups, weights_path=out_dir / "lfnd_weights.npz", group_by=cfg.group_by)
+        print(write(result, out_dir))
 
     return run_cli(body)
 

@@ -49,6 +49,29 @@ def instance_groups(demos: Demonstrations, mean_weights: np.ndarray, groups: int
     return out
 
 
+def trajectory_groups(demos: Demonstrations, mean_weights: np.ndarray, traj_index: np.ndarray, groups: int) -> list[Demonstrations]:
+    """The trajectories sorted by their instances' mean weight (lowest first), cut into `groups`
+    equal sets of whole trajectories (`groups` must divide their number; every set has one
+    shape). Unlike `instance_groups`, each set keeps whole episodes, so the groups differ by
+    demonstrator, not by time step: a per-instance sort puts the clean episodes' last steps (whose
+    return-to-go is cut off by the episode's end) low and their middles high."""
+    counts = np.bincount(traj_index, minlength=demos.num_trajectories)
+    per_traj = np.bincount(traj_index, weights=mean_weights, minlength=demos.num_trajectories) / np.maximum(counts, 1)
+    noisy = demos.noisy if demos.noisy is not None else np.zeros(demos.num_trajectories, bool)
+    out = []
+    for idx in np.array_split(np.argsort(per_traj, kind="stable"), groups):
+        in_group = np.isin(traj_index, idx)
+        group = Demonstrations.from_arrays(
+            demos.observations[idx], demos.actions[idx], demos.rewards[idx], lengths=demos.lengths[idx], noisy=noisy[idx],
+            meta=dict(
+                mean_weight=float(mean_weights[in_group].mean()), noisy_fraction=float(np.repeat(noisy[idx], demos.lengths[idx]).mean()),
+                size=int(demos.lengths[idx].sum()), trajectories=idx.tolist(),
+            ),
+        )
+        out.append(group)
+    return out
+
+
 def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, valid: np.ndarray, seeds: int, path: Optional[Path], log=print) -> dict:
     """Step 1: each valid demo instance's weight (`valid`: the trainer's instance mask) averaged
     over every iteration of `seeds` LfND runs (`per_seed`, [S, M] in the trainer's instance
@@ -82,10 +105,13 @@ def lfnd_weights(runs: dict[str, Variant], env, demos: Demonstrations, valid: np
     return dict(meta, per_seed=per_seed, lfnd_final_return=final)
 
 
-def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=print, weights_path: Optional[Path] = None) -> dict:
+def noise_identification(
+    runs: dict[str, Variant], seeds: int, groups: int, log=print, weights_path: Optional[Path] = None, group_by: str = "instance"
+) -> dict:
     """The study's steps 1-3, `seeds` seeds of `runs["lfnd"]` and of `runs["il"]` on each of
-    `groups` weight groups (the CLI's checked configs): the result the CLI writes. Step 1's
-    weights are kept in `weights_path` (`lfnd_weights`)."""
+    `groups` weight groups (the CLI's checked configs) of instances (`instance_groups`, the
+    paper's) or, `group_by="trajectory"`, of whole trajectories (`trajectory_groups`): the
+    result the CLI writes. Step 1's weights are kept in `weights_path` (`lfnd_weights`)."""
     _, lfnd_cfg, sched = runs["lfnd"]
     il_cfg = runs["il"].train_cfg
     env_name = lfnd_cfg.env.name
@@ -93,6 +119,11 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
     demos = load_demos(lfnd_cfg.demos or env_name, env.observation_size, env.action_size, sched.episode_length)
     if demos.noisy is None:
         raise DemoError(f"the {env_name} set has no `noisy` flags: nothing to identify")
+    if group_by == "trajectory" and demos.num_trajectories % groups:
+        raise config_lib.ConfigError(
+            f"group_by=trajectory: groups={groups} must divide the set's {demos.num_trajectories} trajectories "
+            f"(e.g. {', '.join(str(d) for d in range(2, demos.num_trajectories + 1) if demos.num_trajectories % d == 0)})"
+        )
 
     inst = instances(demos, lfnd_cfg.env.discounting)  # the trainer's layout: valid instances first, then padding
     valid = np.asarray(inst.valid)
@@ -106,15 +137,18 @@ def noise_identification(runs: dict[str, Variant], seeds: int, groups: int, log=
     log(f"LfND ({lfnd_cfg.method.weighting}): AUROC of per-trajectory mean weights per seed: " + ", ".join(f"{a:.2f}" for a in auroc))
 
     rows = []
-    weight_groups = instance_groups(demos, per_seed.mean(axis=0), groups, sched.episode_length)
-    _, il_metrics = train_sets(il_cfg, env, weight_groups, seeds, f"IL on {groups} weight groups", log)
+    if group_by == "trajectory":
+        weight_groups = trajectory_groups(demos, per_seed.mean(axis=0), traj_index, groups)
+    else:
+        weight_groups = instance_groups(demos, per_seed.mean(axis=0), groups, sched.episode_length)
+    _, il_metrics = train_sets(il_cfg, env, weight_groups, seeds, f"IL on {groups} weight groups" + (" of whole trajectories" if group_by == "trajectory" else ""), log)
     for g, group in enumerate(weight_groups):
         curves = np.asarray(il_metrics["eval"]["eval_return"][g])  # [S, E]
         rows.append(dict(group=g + 1, **group.meta, il_mean=curves.mean(axis=1).tolist(), il_max=curves.max(axis=1).tolist(), il_final=curves[:, -1].tolist()))
         log(f"group {g + 1}/{groups}: mean weight {group.meta['mean_weight']:.3f}, noisy {group.meta['noisy_fraction']:.2f}, IL final {curves[:, -1].mean():.1f}")
     returns = demos.returns()
     return dict(
-        env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=lfnd["overrides"], weighting=lfnd_cfg.method.weighting,
+        env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=lfnd["overrides"], weighting=lfnd_cfg.method.weighting, group_by=group_by,
         auroc=auroc, lfnd_final_return=np.asarray(lfnd["lfnd_final_return"]).tolist(), groups=rows,
         env_steps=lfnd["env_steps"], device=jax.devices()[0].device_kind, git=git_revision(), lfnd_device=lfnd["device"], lfnd_git=lfnd["git"],
         demo_return_clean=float(returns[~demos.noisy].mean()), demo_return_noisy=float(returns[demos.noisy].mean()),

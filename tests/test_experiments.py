@@ -24,8 +24,8 @@ from experiments.programs import compile_all, demo_set, earlier_evaluations, eva
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
-from experiments.weight_groups import instance_groups
-from lfnd_jax import load_demos, make_env, make_train_fn, save_demos
+from experiments.weight_groups import instance_groups, trajectory_groups
+from lfnd_jax import Demonstrations, load_demos, make_env, make_train_fn, save_demos
 
 ROOT = Path(__file__).resolve().parents[1]
 # The shipped inverted_pendulum expert and immature policies: sized for the cartpole (obs 4,
@@ -116,8 +116,9 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.noise_ratio", ["ratios=0,a"], "ratios must be a comma list of numbers, got '0,a'"),
         ("experiments.noise_ratio", ["variants=rl,lfnd,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
         ("experiments.noise_ratio", ["--", "algo=sac"], "unknown algo 'sac'; valid: ppo, trpo"),
-        ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, out (trainer overrides go after --)"),
+        ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, group_by, out (trainer overrides go after --)"),
         ("experiments.noise_identification", ["groups=1"], "groups must be >= 2, got 1"),
+        ("experiments.noise_identification", ["group_by=episode"], "group_by must be one of instance, trajectory, got 'episode'"),
         ("experiments.noise_identification", ["seeds=1.5"], "option seeds: '1.5' is not an integer"),
         ("experiments.noise_identification", ["--", "size=tiny", "method.delta=0"], "method.delta must be > 0, got 0.0"),
     ],
@@ -418,6 +419,37 @@ def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, ca
     assert again["env_steps"] == result["env_steps"] and again["lfnd_git"] == result["lfnd_git"] == result["git"]
     assert noise_id_main(["seeds=3"] + args[:2] + args[3:] + trainer) == 2
     assert capsys.readouterr().err.startswith(f"error: {out / 'lfnd_weights.npz'}: LfND weights of another run")
+
+    # whole-trajectory groups beside the instance ones, from the same weights: IL trains, LfND does not
+    assert noise_id_main(args + ["group_by=trajectory"] + trainer) == 0
+    assert "IL on 2 weight groups of whole trajectories: [1/1]" in capsys.readouterr().out
+    by_traj = json.loads((out / "noise_identification_by_trajectory.json").read_text())
+    assert by_traj["group_by"] == "trajectory" and by_traj["auroc"] == result["auroc"]
+    assert sorted(t for g in by_traj["groups"] for t in g["trajectories"]) == list(range(demos.num_trajectories))
+    assert [g["size"] for g in by_traj["groups"]] == [int(demos.lengths[g["trajectories"]].sum()) for g in by_traj["groups"]]
+    assert by_traj["groups"][0]["mean_weight"] <= by_traj["groups"][1]["mean_weight"]
+    assert "whole trajectories" in (out / "noise_identification_by_trajectory.md").read_text()
+    assert json.loads((out / "noise_identification.json").read_text()) == again  # the instance groups' result is kept
+    assert noise_id_main([a for a in args if a != "groups=2"] + ["groups=3", "group_by=trajectory"] + trainer) == 2
+    assert "group_by=trajectory: groups=3 must divide the set's 8 trajectories (e.g. 2, 4, 8)" in capsys.readouterr().err
+
+
+def test_trajectory_groups_keep_whole_trajectories_in_weight_order():
+    """Trajectories sorted by their instances' mean weight (hand values), two per group, each
+    group's instances, flags and sizes those of its trajectories."""
+    lengths = np.array([2, 3, 1, 2])
+    obs = np.zeros((4, 3, 1), np.float32)
+    obs[:, :, 0] = np.arange(4)[:, None]  # each state names its trajectory
+    demos = Demonstrations.from_arrays(obs, np.zeros((4, 3, 1), np.float32), np.zeros((4, 3), np.float32), lengths=lengths, noisy=np.array([False, True, False, True]))
+    traj_index = np.repeat(np.arange(4), lengths)
+    weights = np.array([4.0, 6.0, 0.0, 1.0, 2.0, 9.0, 3.0, 2.0])  # trajectory means 5, 1, 9, 2.5
+    low, high = trajectory_groups(demos, weights, traj_index, 2)
+    assert (low.meta["trajectories"], high.meta["trajectories"]) == ([1, 3], [0, 2])
+    assert (low.meta["size"], high.meta["size"]) == (5, 3)
+    np.testing.assert_allclose((low.meta["mean_weight"], high.meta["mean_weight"]), ((0 + 1 + 2 + 3 + 2) / 5, (4 + 6 + 9) / 3))
+    assert (low.meta["noisy_fraction"], high.meta["noisy_fraction"]) == (1.0, 0.0)
+    np.testing.assert_array_equal(low.observations[:, 0, 0], [1, 3])
+    assert low.observations.shape == high.observations.shape
 
 
 def test_instance_groups_share_one_shape():
