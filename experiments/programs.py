@@ -47,7 +47,7 @@ def demo_set(
     on a lock file beside it: one generates it, the others wait and load it. Each generating it
     compiles the same rollouts at once: on an H100 machine on 2026-12-23 four noise-ratio
     processes (beside two others), each generating the same three sets, began their programs'
-    compiles about 430 s into a 515 s deadline (5-20 s in once the sets were on disk)."""
+    compiles about 430 s into a 515 s deadline (10-21 s in once the sets were on disk)."""
     if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
     from lfnd_jax.demos.__main__ import DemosConfig, make_demos
