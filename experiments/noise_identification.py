@@ -114,7 +114,7 @@ def write(result: dict, out_dir: Path) -> str:
         ax.plot(groups, [np.mean(r[k]) for r in result["groups"]], marker="o", label=k.replace("il_", "IL "))
     ax.axhline(result["demo_return_clean"], color="g", ls="--", lw=1, label="clean demos")
     ax.axhline(result["demo_return_noisy"], color="r", ls=":", lw=1, label="noisy demos")
-    ax.set_xlabel(f"{'trajectory' if result['group_by'] == 'trajectory' else 'instance'} group, by LfND's mean weight (low → high)")
+    ax.set_xlabel(f"{result['group_by']} group, by LfND's mean weight (low → high)")
     ax.set_ylabel("eval return")
     ax.set_title(f"{result['env']} · {result['algo']}")
     ax.legend(fontsize=8)

@@ -55,8 +55,7 @@ def trajectory_groups(demos: Demonstrations, mean_weights: np.ndarray, traj_inde
     shape). Unlike `instance_groups`, each set keeps whole episodes, so the groups differ by
     demonstrator, not by time step: a per-instance sort puts the clean episodes' last steps (whose
     return-to-go is cut off by the episode's end) low and their middles high."""
-    counts = np.bincount(traj_index, minlength=demos.num_trajectories)
-    per_traj = np.bincount(traj_index, weights=mean_weights, minlength=demos.num_trajectories) / np.maximum(counts, 1)
+    per_traj = np.asarray(weighting.trajectory_means(jnp.asarray(mean_weights), jnp.asarray(traj_index), demos.num_trajectories))
     noisy = demos.noisy if demos.noisy is not None else np.zeros(demos.num_trajectories, bool)
     out = []
     for idx in np.array_split(np.argsort(per_traj, kind="stable"), groups):
