@@ -11,7 +11,7 @@ of LfND over each other method — LfND's mean eval return over the learning cur
 method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`,
 from every variant's file in DIR (those of other processes or runs too);
 a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`,
-`train_while_compiling`) as in `experiments.sweep`: each program gets what is left of the
+`evaluate_stopped`, `train_while_compiling`) as in `experiments.sweep`: each program gets what is left of the
 wall-clock deadline and the rest wait for a rerun, so a piece of the study fits a device command.
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
 """
@@ -45,6 +45,7 @@ class NoiseRatioConfig:
     out: str = "experiments/results/noise_ratio"
     deadline_s: Optional[float] = None  # as experiments.sweep's: wall seconds from the start for the programs, in turn
     eval_reserve_s: float = 60.0  # kept back for the first program's evaluation, then from measured ones (deadline_s)
+    evaluate_stopped: int = 1  # as experiments.sweep's (0: a command that another continues)
     train_while_compiling: Optional[int] = None  # as experiments.sweep's (none: 1 but on the CPU)
 
 
@@ -85,7 +86,7 @@ def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
     sweep_cfg = SweepConfig(
         study="table", variants=cfg.variants, env=cfg.env, algo=cfg.algo, seeds=cfg.seeds, out=cfg.out, demo_seed=cfg.demo_seed,
         policies=cfg.policies, deadline_s=cfg.deadline_s, eval_reserve_s=cfg.eval_reserve_s,
-        train_while_compiling=cfg.train_while_compiling,
+        evaluate_stopped=cfg.evaluate_stopped, train_while_compiling=cfg.train_while_compiling,
     )
     return ratios, sweep_cfg
 

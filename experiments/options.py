@@ -52,6 +52,7 @@ class SweepConfig:
     time_budget_s: Optional[float] = None  # each program's training seconds; None: no limit
     deadline_s: Optional[float] = None  # the sweep's wall seconds from its start; each program gets what is left of it
     eval_reserve_s: float = 60.0  # kept back for the first program's evaluation, then from measured ones (programs.eval_reserve); none starts with less than twice it left (deadline_s)
+    evaluate_stopped: int = 1  # 0: a command that another continues: programs the deadline stops are kept, not evaluated (programs.sweep_groups)
 
 
 class Variant(NamedTuple):
@@ -83,6 +84,8 @@ def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
         raise config_lib.ConfigError(f"deadline_s must be > 0 seconds (or none), got {cfg.deadline_s:g}")
     if getattr(cfg, "train_while_compiling", None) not in (None, 0, 1):
         raise config_lib.ConfigError(f"train_while_compiling must be 0, 1 or none, got {cfg.train_while_compiling}")
+    if getattr(cfg, "evaluate_stopped", 1) not in (0, 1):
+        raise config_lib.ConfigError(f"evaluate_stopped must be 0 or 1, got {cfg.evaluate_stopped}")
     if getattr(cfg, "eval_reserve_s", 0.0) < 0:
         raise config_lib.ConfigError(f"eval_reserve_s must be >= 0 seconds, got {cfg.eval_reserve_s:g}")
     return cfg, trainer

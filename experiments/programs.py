@@ -203,11 +203,11 @@ def overlap_compiles(train_while_compiling: Optional[int] = None) -> bool:
 
 class Run(NamedTuple):
     """What `run_program` returns: final states (on the device) and metrics (on the host) as
-    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done), and its
-    timings."""
+    `Trainer.train`'s (leading axes [set, seed], curves cut to the evaluations done; None for a
+    stopped run not evaluated: `evaluate_stopped`), and its timings."""
 
     states: Any
-    metrics: dict
+    metrics: Optional[dict]
     evals_done: int
     train_seconds: float  # the chunks (compile excluded), those of the run continued included
     eval_seconds: float
@@ -218,31 +218,36 @@ class Run(NamedTuple):
 def run_program(
     compiled: Compiled, prog: Program, time_budget_s: Optional[float] = None, progress: Optional[Callable[[int, float, dict], None]] = None,
     start: Optional[partial.Saved] = None, on_stop: Optional[Callable[[partial.Saved], None]] = None,
-    on_evaluate: Optional[Callable[[int], None]] = None,
+    on_evaluate: Optional[Callable[[int], None]] = None, evaluate_stopped: bool = True,
 ) -> Run:
     """`init` (or the states of `start`, a run stopped earlier, whose chunks are not run again),
     then `chunk` once per evaluation, each followed by `progress(evaluations done, training
-    seconds so far, the chunk's iteration metrics)`; no chunk starts once this call's chunks
-    have taken `time_budget_s` (its first always runs), and a run so stopped is handed to
-    `on_stop` before its evaluation, so that a process killed while evaluating has kept its
-    training (`experiments.partial`). Then every snapshot is evaluated in one call (padded with
-    the last to the compiled `num_evals`): on a GPU an evaluation is up to an episode of
-    sequential env steps, so evaluating each chunk's policy on its own would cost an episode
-    per evaluation (`Trainer.train`); `on_evaluate(snapshots)` is called before it (it can take
-    minutes: `evaluation_printer`)."""
+    seconds so far, the chunk's iteration metrics)`; no chunk starts that would end past
+    `time_budget_s` of this call's chunks, judged by its slowest chunk so far (its first always
+    runs: a deadline's reserve must not lose a chunk's length to the last one), and a run so
+    stopped is handed to `on_stop` before its evaluation, so that a process killed while
+    evaluating has kept its training (`experiments.partial`). Then every snapshot is evaluated
+    in one call (padded with the last to the compiled `num_evals`): on a GPU an evaluation is up
+    to an episode of sequential env steps, so evaluating each chunk's policy on its own would
+    cost an episode per evaluation (`Trainer.train`); `on_evaluate(snapshots)` is called before
+    it (it can take minutes: `evaluation_printer`). With `evaluate_stopped` false, a command
+    that another will continue: every run is handed to `on_stop` before its evaluation, a
+    finished one too (its evaluation may outlast the command), and a stopped run is not
+    evaluated (`metrics` None): the next command evaluates all its snapshots anyway."""
     waited = wait_for(compiled.chunk) if start is not None else wait_for(compiled.init, compiled.chunk)
     if start is None:
         states, per_iter, snapshots, before_s = compiled.init(*prog.args), [], [], 0.0
     else:
         states, per_iter, before_s = jax.device_put(start.states), [start.iteration], start.train_seconds
         snapshots = [jax.tree.map(lambda x: x[:, :, e], start.snapshots) for e in range(start.evals_done)]
-    first, train_seconds = len(snapshots), 0.0
+    first, train_seconds, slowest = len(snapshots), 0.0, 0.0
     for e in range(first, prog.num_evals):
-        if e > first and time_budget_s is not None and train_seconds >= time_budget_s:
+        if e > first and time_budget_s is not None and train_seconds + slowest > time_budget_s:
             break
         t = time.time()
         states, (metrics, snapshot) = compiled.chunk(states, prog.demos)
         metrics, snapshot = jax.device_get((metrics, snapshot))  # the next chunk donates the states' buffers
+        slowest = max(slowest, time.time() - t)
         train_seconds += time.time() - t
         per_iter.append(metrics)
         snapshots.append(snapshot)
@@ -251,8 +256,10 @@ def run_program(
     done = len(snapshots)
     iteration = jax.tree.map(lambda *x: np.concatenate(x, axis=2), *per_iter)
     padded = jax.tree.map(lambda *x: np.stack(x, axis=2), *(snapshots + [snapshots[-1]] * (prog.num_evals - done)))
-    if done < prog.num_evals and on_stop is not None:
+    if (done < prog.num_evals or not evaluate_stopped) and on_stop is not None:
         on_stop(partial.Saved(states, iteration, jax.tree.map(lambda x: x[:, :, :done], padded), done, before_s + train_seconds))
+    if done < prog.num_evals and not evaluate_stopped:
+        return Run(states, None, done, before_s + train_seconds, 0.0, first, waited)
     if on_evaluate is not None:
         on_evaluate(done)
     waited += wait_for(compiled.evaluate)
@@ -314,15 +321,18 @@ def run_variant(
     compiled: Compiled, prog: Program, sched, num_sets: int, seeds: int, time_budget_s: Optional[float] = None,
     progress: Optional[Callable[[int, float, dict], None]] = None, start: Optional[partial.Saved] = None,
     on_stop: Optional[Callable[[partial.Saved], None]] = None, on_evaluate: Optional[Callable[[int], None]] = None,
+    evaluate_stopped: bool = True,
 ) -> tuple[list[dict], Run]:
     """Run one variant's compiled `program` (all seeds on every set; `run_program`, continuing
-    `start` if given, `on_stop` and `on_evaluate` as there): per set, curves as lists [seed][evaluation]; and the
-    `Run`. `seconds` is this call, compile excluded; `train_seconds` and `sps` (training env
+    `start` if given, `on_stop`, `on_evaluate` and `evaluate_stopped` as there): per set, curves
+    as lists [seed][evaluation] (none for a stopped run not evaluated); and the `Run`. `seconds` is this call, compile excluded; `train_seconds` and `sps` (training env
     steps per second over all the program's runs) count the chunks of the run it continued too,
     `evals_before` its evaluations; `stopped_early` says that the time budget ended it after
     `evals_done` of `num_evals` evaluations."""
     t = time.time()
-    run = run_program(compiled, prog, time_budget_s, progress, start, on_stop, on_evaluate)
+    run = run_program(compiled, prog, time_budget_s, progress, start, on_stop, on_evaluate, evaluate_stopped)
+    if run.metrics is None:
+        return [], run
     seconds = time.time() - t - run.compile_wait_seconds
     done, steps_per_chunk = run.evals_done, sched.iters_per_eval * sched.env_steps_per_iter
     per_eval = lambda x: mean_per_eval(np.asarray(x).reshape(seeds, done, sched.iters_per_eval))
@@ -436,7 +446,12 @@ def sweep_groups(
     its result is written to each), shared with the variants that differ from it only in their
     weighting (`merge_weightings`). `cfg.deadline_s` counts from `started` (default: now);
     `program_budget` gives each program its time, or none; a program it stops is saved and
-    continued by the next sweep (`experiments.partial`). Returns the directories."""
+    continued by the next sweep (`experiments.partial`). With `cfg.evaluate_stopped` 0 (a
+    command that another continues) the programs it stops are saved, not evaluated, so they
+    train until `eval_reserve_s` (as configured: it need only cover writing the states) before
+    the deadline rather than spending the command's end on an evaluation that the next command
+    repeats, and the finished ones are saved before their evaluation too. Returns the
+    directories."""
     deadline = None if cfg.deadline_s is None else (time.time() if started is None else started) + cfg.deadline_s
     _, first_cfg, first_sched = next(iter(variants.values()))
     env = make_env(cfg.env, first_cfg.env.backend)
@@ -483,7 +498,7 @@ def sweep_groups(
         in_program = list(dict.fromkeys(name for name, _ in runs))
         num_sets = len(runs) if uses_demos else 1
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
-        reserve = eval_reserve(cfg.eval_reserve_s, evaluated, num_sets * cfg.seeds)
+        reserve = eval_reserve(cfg.eval_reserve_s, evaluated if cfg.evaluate_stopped else [], num_sets * cfg.seeds)
         start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
         if start:
             wait_for(fn.init, fn.chunk)  # its training time counts from when it can train
@@ -505,7 +520,13 @@ def sweep_groups(
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
         keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
         evaluating = evaluation_printer(label, sched, num_sets * cfg.seeds, log)
-        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep, evaluating)
+        results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep, evaluating, bool(cfg.evaluate_stopped))
+        if run.metrics is None:
+            log(
+                f"{label}: stopped by its training budget ({budget:.3g} s) after {run.evals_done} of {sched.num_evals} "
+                f"evaluations, kept in {saved_at} for the next command, not evaluated (evaluate_stopped=0)"
+            )
+            continue
         evaluated.append((num_sets * cfg.seeds, run.eval_seconds))
         compile_seconds = fn.ready_at() - compiling_since
         log(f"{label}: its init, chunk and evaluate had compiled {compile_seconds:.1f} s after the compiles began")

@@ -30,7 +30,7 @@ train in one program, their weightings `vmap`-ed as data like the sets: on a GPU
 takes about as long for a few envs as for thousands, so they should cost little more than one
 variant (not yet timed on a GPU); 0: one program per variant), `time_budget_s` (each program's
 training seconds, compile and evaluation excluded: no chunk of `iters_per_eval` iterations
-starts after it, so a sweep ends inside a time limit such as a device command's; the curve so
+starts that would end past it by the slowest chunk so far, so a sweep ends inside a time limit such as a device command's; the curve so
 far is evaluated and written with `stopped_early`, the report marks it with †, and a rerun
 continues it from the states it stopped with, saved beside its results in `.partial/`
 (`experiments.partial`: same curves as a run through), `deadline_s` (the sweep's wall seconds
@@ -41,7 +41,12 @@ slowest evaluation measured so far (by this sweep, or, on the same kind of devic
 programs it continues, so that a rerun keeps back what their evaluation took), scaled to the
 program's runs, plus 10 s (`programs.eval_reserve`); once less than twice the reserve is left the rest are not started and
 a rerun trains them; so a command's time goes to finishing
-programs, not to stopping all of them early). Each program prints a line per evaluation (env
+programs, not to stopping all of them early), `evaluate_stopped` (1, the default; 0 for a
+command that another with the same `out` continues: a program the deadline stops is saved and
+neither evaluated nor written, so each trains until `eval_reserve_s`, as configured and meant
+only for writing its states, before the deadline, instead of evaluating snapshots that the next
+command evaluates again; a finished program is saved before its evaluation too, which the
+command may not outlast). Each program prints a line per evaluation (env
 steps, SPS over its runs, the training return). Everything after `--` goes to the trainer's
 config (`size=gpu`, `num_timesteps=5e6`, ...). Every option, the trainer's too, is checked
 (`experiments.options`) before the training code and jax are imported, so a typo is reported in

@@ -30,7 +30,11 @@
 # stopped early from its states in OUT/<env>_<algo>/.partial (experiments.partial), so a second
 # command with the same OUT (on the same machine, or a copy of the first's files) finishes what
 # the first could not. The .partial folders hold every env's state (tens of MB at these sizes):
-# leave them out of what comes back (`tar --exclude=.partial`).
+# leave them out of what comes back (`tar --exclude=.partial`). With LFND_EVALUATE_STOPPED=0, for
+# a command that another with the same OUT on the same machine continues, the sweeps get
+# evaluate_stopped=0 and eval_reserve_s=45 (time to write the states): the programs the deadline
+# stops are saved without an evaluation or a JSON, so they train until 45 s before it rather than
+# evaluating snapshots that the next command evaluates again (humanoidstandup's cost 133-344 s).
 # Two cells must not train the same variant into the same folder (e.g. the same ENV:ALGO variant
 # twice, or noise_ratio cells sharing a ratio and a variant): they would race on its files.
 # Overrides after `--` go to every cell's trainer (after the sizes above, so they win).
@@ -94,6 +98,7 @@ for cell in "${cells[@]}"; do
   reserve=$((per_cell * ${#cells[@]}))
   [ "$reserve" -ge 70 ] || reserve=70
   deadline=(deadline_s=$((T - 25)) eval_reserve_s=$reserve)
+  [ "${LFND_EVALUATE_STOPPED:-1}" = 0 ] && deadline=(deadline_s=$((T - 25)) eval_reserve_s=45 evaluate_stopped=0)
   case "$STUDY" in
     table) run=(experiments.sweep study=table variants=$VARIANTS "${common[@]}" out="$out" "${deadline[@]}") log=sweep_${ENV}_${ALGO}_${VARIANTS//,/_} ;;
     weighting) run=(experiments.sweep study=weighting variants=$VARIANTS "${common[@]}" out="$out/weighting" "${deadline[@]}") log=weighting_${ENV}_${ALGO}_${VARIANTS//,/_} ;;

@@ -73,7 +73,7 @@ def test_summarize_without_runs_is_one_clear_error(tmp_path):
     assert out.returncode == 2 and out.stderr.strip() == f"error: no run directories under {tmp_path}"
 
 
-SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, train_while_compiling, merge_weightings, time_budget_s, deadline_s, eval_reserve_s"
+SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed, policies, compile_workers, train_while_compiling, merge_weightings, time_budget_s, deadline_s, eval_reserve_s, evaluate_stopped"
 
 
 @pytest.mark.parametrize(
@@ -87,6 +87,7 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.sweep", ["time_budget_s=0"], "time_budget_s must be > 0 seconds (or none), got 0"),
         ("experiments.sweep", ["deadline_s=-5"], "deadline_s must be > 0 seconds (or none), got -5"),
         ("experiments.sweep", ["eval_reserve_s=-1"], "eval_reserve_s must be >= 0 seconds, got -1"),
+        ("experiments.sweep", ["evaluate_stopped=2"], "evaluate_stopped must be 0 or 1, got 2"),
         ("experiments.sweep", ["train_while_compiling=2"], "train_while_compiling must be 0, 1 or none, got 2"),
         ("experiments.sweep", ["env=bogus"], "unknown env 'bogus'; valid: cartpole, halfcheetah, hopper, humanoid, humanoidstandup, inverted_pendulum, walker2d"),
         ("experiments.sweep", ["--", "size=huge"], "unknown size 'huge'; valid: auto, cpu, gpu, tiny"),
@@ -162,10 +163,39 @@ def test_a_program_continued_from_its_partial_matches_one_run_through(tmp_path):
     assert (continued.evals_done, continued.evals_before) == (3, 1)
     for a, b in ((through.metrics, continued.metrics), (jax.device_get(through.states), jax.device_get(continued.states))):
         jax.tree.map(np.testing.assert_array_equal, a, b)
+    unevaluated, finished = [], []
+    stopped_only = run_program(compiled, prog, time_budget_s=1e-9, on_stop=unevaluated.append, evaluate_stopped=False)
+    assert stopped_only.metrics is None and stopped_only.evals_done == 1 and [k.evals_done for k in unevaluated] == [1]
+    kept_through = run_program(compiled, prog, on_stop=finished.append, evaluate_stopped=False)
+    assert [k.evals_done for k in finished] == [3]  # saved before its evaluation, which the command may not outlast
+    jax.tree.map(np.testing.assert_array_equal, through.metrics, kept_through.metrics)
+    partial.save(tmp_path / "done", "cartpole", finished[0])
+    evaluated_only = run_program(compiled, prog, start=partial.load(tmp_path / "done", compiled))
+    assert (evaluated_only.evals_done, evaluated_only.evals_before) == (3, 3)
+    jax.tree.map(np.testing.assert_array_equal, through.metrics, evaluated_only.metrics)
     two_seeds = program(cfg, env, None, 2)
     messages = []
     assert partial.load(tmp_path / "p", compile_all([two_seeds], 1)[0], messages.append) is None
     assert len(messages) == 1 and "not continued, trained from the start (checkpoint" in messages[0], messages
+
+
+def test_a_command_that_another_continues_keeps_its_stopped_programs_unevaluated(tmp_path, capsys):
+    """`evaluate_stopped=0`: a program the time budget stops is saved, not evaluated, and no file
+    is written for it; the next sweep (default options) continues it and writes the whole curve."""
+    args = ["study=weighting", "variants=rl", "env=cartpole", "seeds=2", f"out={tmp_path}", "noise_ratio=0.2", POLICIES]
+    trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    group = tmp_path / "cartpole_ppo_nr0.2"
+    assert sweep_main(args + ["evaluate_stopped=0", "time_budget_s=1e-9"] + trainer) == 0
+    out = capsys.readouterr().out
+    assert "cartpole_ppo_nr0.2/rl: stopped by its training budget (1e-09 s) after 1 of 2 evaluations, kept in " in out, out
+    assert "not evaluated (evaluate_stopped=0)" in out and "evaluating its" not in out, out
+    assert not list(group.glob("*.json")) and len(list((group / ".partial").iterdir())) == 1
+    assert sweep_main(args + trainer) == 0
+    out = capsys.readouterr().out
+    assert "cartpole_ppo_nr0.2/rl: continues after evaluation 1 of 2" in out and "[2/2]" in out, out
+    result = json.loads((group / "rl.json").read_text())
+    assert not result["stopped_early"] and (result["evals_done"], result["evals_before"]) == (2, 1)
+    assert not list((group / ".partial").iterdir())
 
 
 def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
@@ -580,7 +610,8 @@ def test_gpu_scripts_refuse_bad_arguments_before_starting(tmp_path, script, args
 def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the_card(tmp_path):
     """Each cell's sweep gets deadline_s = SECONDS - 25 and eval_reserve_s = 30 s per cell (60
     for humanoidstandup's, whose evaluations are slow), at least 70, and its share of the memory
-    (here with a stand-in `python3` that records its arguments: nothing trains)."""
+    (here with a stand-in `python3` that records its arguments: nothing trains); with
+    LFND_EVALUATE_STOPPED=0, 45 s (only the states' writing) and evaluate_stopped=0."""
     bin_dir, calls = tmp_path / "bin", tmp_path / "calls"
     bin_dir.mkdir()
     calls.mkdir()
@@ -592,15 +623,20 @@ def test_table_cells_keeps_more_time_for_evaluation_the_more_processes_share_the
     fake.chmod(0o755)
     env = dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}")
     script = str(ROOT / "experiments" / "table_cells.sh")
+    hs = ["hopper:trpo:rl", "humanoidstandup:ppo:rl", "humanoidstandup:trpo:rl"]
     cases = (
-        (["hopper:trpo:rl"], {"hopper": 70}, 0.9),
-        (["hopper:trpo:rl"] * 4, {"hopper": 120}, 0.225),
-        (["hopper:trpo:rl", "humanoidstandup:ppo:rl", "humanoidstandup:trpo:rl"], {"hopper": 90, "humanoidstandup": 180}, 0.3),
+        (["hopper:trpo:rl"], {"hopper": "70"}, 0.9, "1"),
+        (["hopper:trpo:rl"] * 4, {"hopper": "120"}, 0.225, "1"),
+        (hs, {"hopper": "90", "humanoidstandup": "180"}, 0.3, "1"),
+        (hs, {"hopper": "45 evaluate_stopped=0", "humanoidstandup": "45 evaluate_stopped=0"}, 0.3, "0"),
     )
-    for cells, reserves, share in cases:
+    for cells, reserves, share, evaluate_stopped in cases:
         for f in calls.iterdir():
             f.unlink()
-        out = subprocess.run(["bash", script, "540", str(tmp_path / "out"), *cells], capture_output=True, text=True, timeout=60, env=env)
+        out = subprocess.run(
+            ["bash", script, "540", str(tmp_path / "out"), *cells], capture_output=True, text=True, timeout=60,
+            env=dict(env, LFND_EVALUATE_STOPPED=evaluate_stopped),
+        )
         assert out.returncode == 0, out.stderr
         lines = [f.read_text() for f in calls.iterdir()]
         assert len(lines) == len(cells)
