@@ -27,9 +27,11 @@ import jax
 
 from lfnd_jax import checkpoint
 from lfnd_jax.config import ConfigError
+from lfnd_jax.files import write_atomic
 from lfnd_jax.provenance import git_revision
 
 DIR = ".partial"
+PROGRESS = "progress.json"  # evaluations done and training seconds, written after the checkpoint
 
 
 def fingerprint(program_key: str, runs: Sequence[tuple[str, str]], seeds: int, demo_source: str) -> str:
@@ -55,12 +57,29 @@ def location(group_dir: Path, key: str) -> Path:
 
 
 def save(where: Path, label: str, saved: Saved) -> None:
-    """Keep `saved` (what `programs.run_program` hands its `on_stop`) at `where`."""
+    """Keep `saved` (what `programs.run_program` hands its `on_stop`) at `where`, and its progress
+    beside it (`rest_seconds` reads it without restoring the states)."""
     mngr = checkpoint.manager(where, keep=1)
     state = dict(states=saved.states, iteration=saved.iteration, snapshots=saved.snapshots)
-    checkpoint.save(mngr, saved.evals_done, state, dict(label=label, train_seconds=saved.train_seconds))  # step: evaluations done
+    host = dict(label=label, train_seconds=saved.train_seconds)
+    checkpoint.save(mngr, saved.evals_done, state, host)  # step: evaluations done
     mngr.wait_until_finished()
     mngr.close()
+    write_atomic(Path(where) / PROGRESS, json.dumps(dict(host, evals_done=saved.evals_done)))
+
+
+def rest_seconds(where: Path, num_evals: int, margin: float = 1.5) -> Optional[float]:
+    """Training seconds the partial at `where` still needs for its `num_evals` evaluations, from
+    its seconds per chunk so far, times `margin` (the card's load changes between commands: on an
+    H200 on 2026-12-23 humanoidstandup × PPO programs trained at 14.0-15.1 thousand env steps/s
+    per 3 runs with four processes on the card, faster once fewer were left); None when there is
+    none to continue."""
+    path = Path(where) / PROGRESS
+    if not path.is_file():
+        return None
+    progress = json.loads(path.read_text())
+    done = progress["evals_done"]
+    return margin * progress["train_seconds"] / done * (num_evals - done) if done else None
 
 
 def load(where: Path, compiled, log=print) -> Optional[Saved]:

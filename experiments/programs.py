@@ -368,7 +368,7 @@ def rollouts_last(programs: list[list[tuple[str, Any]]], variants: dict[str, Var
 
 
 def program_budget(
-    time_budget_s: Optional[float], deadline: Optional[float], now: float, eval_reserve_s: float
+    time_budget_s: Optional[float], deadline: Optional[float], now: float, eval_reserve_s: float, rest_s: Optional[float] = None,
 ) -> tuple[bool, Optional[float]]:
     """(start the next program?, its training seconds or None for no limit): `time_budget_s`, and
     with a wall-clock `deadline` at most what is left of it after the program's `eval_reserve_s`.
@@ -376,11 +376,14 @@ def program_budget(
     share that none might finish in; one cut short continues on a rerun (`experiments.partial`),
     but its evaluation of every snapshot is done again there, so once less than twice
     `eval_reserve_s` is left no program starts (it would be spent mostly on an evaluation that
-    the rerun replaces)."""
+    the rerun replaces), unless the training it still needs (`rest_s`, for a program continued:
+    `partial.rest_seconds`) fits what is left (on an H200 on 2026-12-23 three humanoidstandup
+    programs 5-6 chunks of about 20 s from their end were not started with 476 s left, under 2 x
+    240 s)."""
     if deadline is None:
         return True, time_budget_s
     left = deadline - now - eval_reserve_s
-    if left < eval_reserve_s:
+    if left < eval_reserve_s and (rest_s is None or left < rest_s):
         return False, 0.0
     return True, left if time_budget_s is None else min(time_budget_s, left)
 
@@ -499,19 +502,21 @@ def sweep_groups(
         num_sets = len(runs) if uses_demos else 1
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
         reserve = eval_reserve(cfg.eval_reserve_s, evaluated if cfg.evaluate_stopped else [], num_sets * cfg.seeds)
-        start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
+        saved_at = partial.location(runs[0][1].dir, partial.fingerprint(
+            program_key(variants[runs[0][0]].train_cfg), [(name, g.name) for name, g in runs], cfg.seeds, f"{cfg.policies}:{cfg.demo_seed}",
+        ))
+        rest = partial.rest_seconds(saved_at, sched.num_evals)
+        start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve, rest)
         if start:
             wait_for(fn.init, fn.chunk)  # its training time counts from when it can train
-            start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve)
+            start, budget = program_budget(cfg.time_budget_s, deadline, time.time(), reserve, rest)
         if not start:
             for f in fn:
                 f.future.cancel()  # unless already compiling
             basis = "measured" if evaluated else "eval_reserve_s"
-            log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x {reserve:.0f} s kept back for its evaluation, {basis})")
+            needs = "" if rest is None else f", nor the {rest:.0f} s of training it still needs"
+            log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x {reserve:.0f} s kept back for its evaluation, {basis}{needs})")
             continue
-        saved_at = partial.location(runs[0][1].dir, partial.fingerprint(
-            program_key(variants[runs[0][0]].train_cfg), [(name, g.name) for name, g in runs], cfg.seeds, f"{cfg.policies}:{cfg.demo_seed}",
-        ))
         saved = partial.load(saved_at, fn, log)
         if saved is not None:
             log(f"{label}: continues after evaluation {saved.evals_done} of {sched.num_evals} ({saved_at})")

@@ -39,8 +39,9 @@ seconds), each with what is left of it after a reserve for its evaluation (with 
 too, the smaller of the two): `eval_reserve_s`, default 60, for the first program, then twice the
 slowest evaluation measured so far (by this sweep, or, on the same kind of device, by the stopped
 programs it continues, so that a rerun keeps back what their evaluation took), scaled to the
-program's runs, plus 10 s (`programs.eval_reserve`); once less than twice the reserve is left the rest are not started and
-a rerun trains them; so a command's time goes to finishing
+program's runs, plus 10 s (`programs.eval_reserve`); once less than twice the reserve is left the rest are not started,
+but for a continued program whose remaining chunks fit (1.5 times its seconds per chunk so far:
+`partial.rest_seconds`), and a rerun trains them; so a command's time goes to finishing
 programs, not to stopping all of them early), `evaluate_stopped` (1, the default; 0 for a
 command that another with the same `out` continues: a program the deadline stops is saved and
 neither evaluated nor written, so each trains until `eval_reserve_s`, as configured and meant

@@ -157,6 +157,8 @@ def test_a_program_continued_from_its_partial_matches_one_run_through(tmp_path):
     (stopped,) = kept
     assert stopped.evals_done == 1 and stopped.train_seconds > 0
     partial.save(tmp_path / "p", "cartpole", stopped)
+    assert partial.rest_seconds(tmp_path / "p", 3) == pytest.approx(1.5 * stopped.train_seconds * 2)  # 2 chunks to go
+    assert partial.rest_seconds(tmp_path / "none", 3) is None
     saved = partial.load(tmp_path / "p", compiled)
     assert (saved.evals_done, saved.train_seconds) == (1, stopped.train_seconds)
     continued = run_program(compiled, prog, start=saved)
@@ -200,11 +202,14 @@ def test_a_command_that_another_continues_keeps_its_stopped_programs_unevaluated
 
 def test_program_budget_gives_each_program_what_is_left_of_the_deadline():
     """Hand-computed: 300 s left, 60 s kept back for the evaluation -> 240 s of training; capped
-    by time_budget_s; 119 s left (< 2 x 60) -> not started; no deadline -> time_budget_s as given."""
+    by time_budget_s; 119 s left (< 2 x 60) -> not started, unless a continued program needs no
+    more than the 59 s after the reserve; no deadline -> time_budget_s as given."""
     assert program_budget(None, 1300.0, 1000.0, 60.0) == (True, 240.0)
     assert program_budget(25.0, 1300.0, 1000.0, 60.0) == (True, 25.0)
     assert program_budget(None, 1120.0, 1000.0, 60.0) == (True, 60.0)
     assert program_budget(None, 1119.0, 1000.0, 60.0) == (False, 0.0)
+    assert program_budget(None, 1119.0, 1000.0, 60.0, rest_s=59.0) == (True, 59.0)
+    assert program_budget(None, 1119.0, 1000.0, 60.0, rest_s=59.5) == (False, 0.0)
     assert program_budget(7.0, None, 1000.0, 60.0) == (True, 7.0) and program_budget(None, None, 0.0, 60.0) == (True, None)
 
 
@@ -325,7 +330,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
         path.write_text(json.dumps(dict(json.loads(path.read_text()), eval_seconds=1000.0)))
     assert sweep_main(args + ["deadline_s=100"] + trainer) == 0
     out = capsys.readouterr().out
-    assert out.count("(less than 2 x 2010 s kept back for its evaluation, measured)") == 2, out
+    assert out.count("(less than 2 x 2010 s kept back for its evaluation, measured, nor the ") == 2, out  # ... s of training it still needs
     assert sweep_main(args + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("stopped early before (1 of 2 evaluations)") == 3, out
