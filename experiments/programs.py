@@ -325,9 +325,10 @@ def run_variant(
 ) -> tuple[list[dict], Run]:
     """Run one variant's compiled `program` (all seeds on every set; `run_program`, continuing
     `start` if given, `on_stop`, `on_evaluate` and `evaluate_stopped` as there): per set, curves
-    as lists [seed][evaluation] (none for a stopped run not evaluated); and the `Run`. `seconds` is this call, compile excluded; `train_seconds` and `sps` (training env
-    steps per second over all the program's runs) count the chunks of the run it continued too,
-    `evals_before` its evaluations; `stopped_early` says that the time budget ended it after
+    as lists [seed][evaluation] (none for a stopped run not evaluated); and the `Run`. `seconds`
+    is this call, compile excluded; `train_seconds` and `sps` (training env steps per second over
+    all the program's runs) count the chunks of the run it continued too, `evals_before` its
+    evaluations; `stopped_early` says that the time budget ended it after
     `evals_done` of `num_evals` evaluations."""
     t = time.time()
     run = run_program(compiled, prog, time_budget_s, progress, start, on_stop, on_evaluate, evaluate_stopped)
@@ -523,7 +524,7 @@ def sweep_groups(
         most = "" if budget is None else f", at most {budget:.3g} s of it"
         log(f"{label}: trains from {time.time() - compiling_since:.1f} s after the compiles began{most}")
         progress = progress_printer(label, sched, num_sets * cfg.seeds, log)
-        keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states, before its evaluation
+        keep = functools.partial(partial.save, saved_at, label)  # a stopped run's states (with evaluate_stopped=0 any run's), before its evaluation
         evaluating = evaluation_printer(label, sched, num_sets * cfg.seeds, log)
         results, run = run_variant(fn, prog, sched, num_sets, cfg.seeds, budget, progress, saved, keep, evaluating, bool(cfg.evaluate_stopped))
         if run.metrics is None:
