@@ -24,6 +24,7 @@ from experiments.programs import compile_all, demo_set, earlier_evaluations, eva
 from experiments.report import main as report_main, report
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
+from experiments.tables import main as tables_main, render as render_tables
 from experiments.weight_groups import instance_groups, trajectory_groups
 from lfnd_jax import Demonstrations, load_demos, make_env, make_train_fn, save_demos
 
@@ -404,6 +405,57 @@ def test_report_sets_the_papers_cell_beside_ours(tmp_path):
     assert "| lfnd | 2139.25 ± 20.53 | 225.0 ± 150.0 | 3106.40 ± 27.44 | 400.0 ± 300.0 |" in beside, beside
     assert "Leader among the 2 variants run: Table 1 (mean): paper lfnd, ours rl; Table 2 (max): paper lfnd, ours rl." in beside
     assert "nr0.5" not in beside
+
+
+def write_result(path: Path, variant: str, curves: list, **extra) -> None:
+    """A hand-made `experiments.sweep` variant file (curves: [seed][evaluation])."""
+    path.mkdir(parents=True, exist_ok=True)
+    result = dict(variant=variant, eval_return=curves, env_steps=[10 * (e + 1) for e in range(len(curves[0]))], seeds=list(range(len(curves))),
+                  device="cpu", git="abc1234", demo_return_mean=500.0, evals_done=len(curves[0]), num_evals=2, stopped_early=False, **extra)
+    (path / f"{variant}.json").write_text(json.dumps(result))
+
+
+def test_tables_gather_each_cell_from_the_folders_its_manifest_lists(tmp_path, capsys):
+    """`experiments.tables`: a cell's methods from two folders in one row, in the table's column
+    order; a method not run is –; LfND's rank per table, in the paper (among the methods run)
+    and in ours, with ties told; the file and card of every result; a method in two of a cell's
+    folders, a result of another cell, a missing folder are errors naming them (exit 2)."""
+    write_result(tmp_path / "a/walker2d_trpo", "rl", [[100.0, 300.0], [200.0, 600.0]], env="walker2d", algo="trpo")
+    write_result(tmp_path / "b/walker2d_trpo", "lfnd", [[50.0, 700.0], [50.0, 100.0]], env="walker2d", algo="trpo")
+    write_result(tmp_path / "c/inverted_pendulum_ppo", "lfnd", [[1000.0, 1000.0]])
+    write_result(tmp_path / "c/inverted_pendulum_ppo", "rl", [[500.0, 1000.0]])
+    manifest = tmp_path / "tables.json"
+    manifest.write_text(json.dumps({"walker2d_trpo": ["a/walker2d_trpo", "b/walker2d_trpo"], "inverted_pendulum_ppo": ["c/inverted_pendulum_ppo"]}))
+    assert tables_main([str(tmp_path)]) == 0
+    text = (tmp_path / "tables.md").read_text()
+    assert text == capsys.readouterr().out.rstrip("\n") + "\n"
+    assert text.startswith("# The paper's Tables 1-2: our cells (0 of 2 with all of the paper's methods)")
+    # walker2d: rl curve means 200, 400 -> 300.0 ± 100.0; lfnd 375, 75 -> 225.0 ± 150.0; maxes 450.0 ± 150.0, 400.0 ± 300.0
+    assert "| env, algo | rl | lfnd |" in text and "| walker2d_trpo | **300.0 ± 100.0** | 225.0 ± 150.0 |" in text, text
+    assert "| inverted_pendulum_ppo | 750.0 ± 0.0 | **1000.0 ± 0.0** |" in text, text
+    # the paper: LfND first on both walker2d × TRPO tables; on inverted_pendulum × PPO below PPO (881.34 > 864.85, 994.80 > 962.20)
+    assert "| walker2d_trpo | 2 | 1 of 2 | 2 of 2 | 1 of 2 | 2 of 2 |" in text, text
+    assert "| inverted_pendulum_ppo | 2 | 2 of 2 | 1 of 2 | 2 of 2 | 1 of 2, level with 1 |" in text, text
+    assert "LfND alone first among the methods run: Table 1 in 1 of 2 cells in the paper, 1 in ours; Table 2 in 1 in the paper, 0 in ours." in text
+    assert "| walker2d_trpo | lfnd | `b/walker2d_trpo/lfnd.json` | cpu | abc1234 | 2 | 20 |" in text, text
+    write_result(tmp_path / "a/walker2d_trpo", "lfnd", [[1.0, 2.0]], env="walker2d", algo="trpo")
+    assert tables_main([str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"cell walker2d_trpo: lfnd is in both {tmp_path / 'a/walker2d_trpo/lfnd.json'} and {tmp_path / 'b/walker2d_trpo/lfnd.json'}; list only one" in err, err
+    (tmp_path / "a/walker2d_trpo/lfnd.json").unlink()
+    write_result(tmp_path / "b/walker2d_trpo", "il", [[1.0, 2.0]], env="hopper", algo="trpo")
+    assert tables_main([str(tmp_path)]) == 2
+    assert f"error: {tmp_path / 'b/walker2d_trpo/il.json'}: a result of hopper_trpo, listed for cell walker2d_trpo" in capsys.readouterr().err
+    manifest.write_text(json.dumps({"walker2d_trpo": ["nowhere"]}))
+    assert tables_main([str(tmp_path)]) == 2
+    assert f"cell walker2d_trpo: no folder {tmp_path / 'nowhere'}" in capsys.readouterr().err
+
+
+def test_the_committed_tables_are_those_their_manifest_gives():
+    """`experiments/results/tables.md` is what `experiments.tables` makes of the committed results
+    now: a result or manifest changed without rerunning it fails here."""
+    results = ROOT / "experiments" / "results"
+    assert render_tables(results) == (results / "tables.md").read_text()
 
 
 def test_noise_identification_gives_lfnds_own_settings_to_lfnd_alone():
