@@ -9,7 +9,8 @@ the learning curve) and Table 2 (max), one row per cell and one column per metho
 over seeds (`experiments.report`'s tables: the row's best in bold, † for a run stopped early, –
 for a method not run yet); where LfND ranks in each cell, in the paper and in ours; each cell's
 figures beside the paper's; and where every cell's files came from (folder, card, git
-revision). A method found in two of a cell's folders is an error naming both files (which run is
+revision). And `RESULTS_DIR/tables/<cell>.png`, each cell's learning curves with all its methods
+(the paper's "Performance comparison" figures; a folder's own PNG shows only that folder's). A method found in two of a cell's folders is an error naming both files (which run is
 the cell's must be chosen in `tables.json`, not by the order of a listing), as is a result of
 another env or algo than its cell's.
 """
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.paper_tables import PAPER
-from experiments.report import VARIANT_RANK, beside_the_paper, load_result, statistics, table
+from experiments.report import VARIANT_RANK, beside_the_paper, load_result, plot_group, statistics, table
 from lfnd_jax.files import write_atomic
 
 MANIFEST = "tables.json"
@@ -105,9 +106,8 @@ def sources(groups: dict[str, dict[str, dict]], files: dict[str, dict[str, Path]
     return "\n".join(lines)
 
 
-def render(results_dir: Path) -> str:
-    """The markdown of `results_dir/tables.md`, from `results_dir/tables.json` and the files it lists."""
-    groups, files = load_cells(results_dir)
+def markdown(groups: dict[str, dict[str, dict]], files: dict[str, dict[str, Path]], results_dir: Path) -> str:
+    """`tables.md` of the cells `load_cells` gave."""
     if not groups:
         raise ValueError(f"{results_dir / MANIFEST}: lists no cells")
     complete = sum(c in PAPER["mean"] and set(PAPER["mean"][c]) <= set(g) for c, g in groups.items())
@@ -115,6 +115,7 @@ def render(results_dir: Path) -> str:
         f"# The paper's Tables 1-2: our cells ({complete} of {len(groups)} with all of the paper's methods)\n\n"
         f"Written by `python -m experiments.tables` from the files that `{MANIFEST}` beside it lists (their "
         "cards and revisions are in the last section); edit that list, not this file.\n\n"
+        "Each cell's learning curves, all its methods: `tables/<cell>.png`.\n\n"
         "## Table 1: mean eval return over the learning curve (mean ± std over seeds)\n\n" + table(groups, "mean")
         + "\n\n## Table 2: max eval return (mean ± std over seeds)\n\n" + table(groups, "max")
         + "\n\n(† stopped by a command's deadline before its last evaluation, so over a shorter curve; – not run yet.)\n\n"
@@ -124,9 +125,17 @@ def render(results_dir: Path) -> str:
     )
 
 
+def render(results_dir: Path) -> str:
+    """The markdown of `results_dir/tables.md`, from `results_dir/tables.json` and the files it lists."""
+    return markdown(*load_cells(results_dir), results_dir)
+
+
 def tables(results_dir: Path) -> str:
-    """Write `results_dir/tables.md` (`render`); return its markdown."""
-    text = render(results_dir)
+    """Write `results_dir/tables.md` and each cell's figure; return the markdown."""
+    groups, files = load_cells(results_dir)
+    text = markdown(groups, files, results_dir)
+    for cell, group in groups.items():
+        plot_group(results_dir / "tables" / f"{cell}.png", cell, group)
     write_atomic(results_dir / "tables.md", text)
     return text
 

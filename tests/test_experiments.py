@@ -417,7 +417,7 @@ def write_result(path: Path, variant: str, curves: list, **extra) -> None:
 
 def test_tables_gather_each_cell_from_the_folders_its_manifest_lists(tmp_path, capsys):
     """`experiments.tables`: a cell's methods from two folders in one row, in the table's column
-    order; a method not run is –; LfND's rank per table, in the paper (among the methods run)
+    order, and in one figure; a method not run is –; LfND's rank per table, in the paper (among the methods run)
     and in ours, with ties told; the file and card of every result; a method in two of a cell's
     folders, a result of another cell, a missing folder are errors naming them (exit 2)."""
     write_result(tmp_path / "a/walker2d_trpo", "rl", [[100.0, 300.0], [200.0, 600.0]], env="walker2d", algo="trpo")
@@ -438,6 +438,8 @@ def test_tables_gather_each_cell_from_the_folders_its_manifest_lists(tmp_path, c
     assert "| inverted_pendulum_ppo | 2 | 2 of 2 | 1 of 2 | 2 of 2 | 1 of 2, level with 1 |" in text, text
     assert "LfND alone first among the methods run: Table 1 in 1 of 2 cells in the paper, 1 in ours; Table 2 in 1 in the paper, 0 in ours." in text
     assert "| walker2d_trpo | lfnd | `b/walker2d_trpo/lfnd.json` | cpu | abc1234 | 2 | 20 |" in text, text
+    assert sorted(f.name for f in (tmp_path / "tables").iterdir()) == ["inverted_pendulum_ppo.png", "walker2d_trpo.png"]
+    assert (tmp_path / "tables" / "walker2d_trpo.png").read_bytes()[:4] == b"\x89PNG"
     write_result(tmp_path / "a/walker2d_trpo", "lfnd", [[1.0, 2.0]], env="walker2d", algo="trpo")
     assert tables_main([str(tmp_path)]) == 2
     err = capsys.readouterr().err
