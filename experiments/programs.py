@@ -247,8 +247,8 @@ def run_program(
         t = time.time()
         states, (metrics, snapshot) = compiled.chunk(states, prog.demos)
         metrics, snapshot = jax.device_get((metrics, snapshot))  # the next chunk donates the states' buffers
-        slowest = max(slowest, time.time() - t)
-        train_seconds += time.time() - t
+        seconds = time.time() - t
+        slowest, train_seconds = max(slowest, seconds), train_seconds + seconds
         per_iter.append(metrics)
         snapshots.append(snapshot)
         if progress is not None:
@@ -502,7 +502,8 @@ def sweep_groups(
         in_program = list(dict.fromkeys(name for name, _ in runs))
         num_sets = len(runs) if uses_demos else 1
         label = f"{runs[0][1].name}/{'+'.join(in_program)}"
-        reserve = eval_reserve(cfg.eval_reserve_s, evaluated if cfg.evaluate_stopped else [], num_sets * cfg.seeds)
+        measured = evaluated if cfg.evaluate_stopped else []  # with evaluate_stopped=0 the reserve is only for writing the states
+        reserve = eval_reserve(cfg.eval_reserve_s, measured, num_sets * cfg.seeds)
         saved_at = partial.location(runs[0][1].dir, partial.fingerprint(
             program_key(variants[runs[0][0]].train_cfg), [(name, g.name) for name, g in runs], cfg.seeds, f"{cfg.policies}:{cfg.demo_seed}",
         ))
@@ -514,7 +515,7 @@ def sweep_groups(
         if not start:
             for f in fn:
                 f.future.cancel()  # unless already compiling
-            basis = "measured" if evaluated else "eval_reserve_s"
+            basis = "measured" if measured else "eval_reserve_s"
             needs = "" if rest is None else f", nor the {rest:.0f} s of training it still needs"
             log(f"{label}: not started, {deadline - time.time():.0f} s left of deadline_s={cfg.deadline_s:g} (less than 2 x {reserve:.0f} s kept back for its evaluation, {basis}{needs})")
             continue

@@ -97,8 +97,9 @@ for cell in "${cells[@]}"; do
   [ "$ENV" = humanoidstandup ] && per_cell=60  # its evaluations are slow (the header says why)
   reserve=$((per_cell * ${#cells[@]}))
   [ "$reserve" -ge 70 ] || reserve=70
-  deadline=(deadline_s=$((T - 25)) eval_reserve_s=$reserve)
-  [ "${LFND_EVALUATE_STOPPED:-1}" = 0 ] && deadline=(deadline_s=$((T - 25)) eval_reserve_s=45 evaluate_stopped=0)
+  keep=()  # a command that another continues: the reserve need only cover writing the states
+  [ "${LFND_EVALUATE_STOPPED:-1}" = 0 ] && reserve=45 keep=(evaluate_stopped=0)
+  deadline=(deadline_s=$((T - 25)) eval_reserve_s=$reserve "${keep[@]}")
   case "$STUDY" in
     table) run=(experiments.sweep study=table variants=$VARIANTS "${common[@]}" out="$out" "${deadline[@]}") log=sweep_${ENV}_${ALGO}_${VARIANTS//,/_} ;;
     weighting) run=(experiments.sweep study=weighting variants=$VARIANTS "${common[@]}" out="$out/weighting" "${deadline[@]}") log=weighting_${ENV}_${ALGO}_${VARIANTS//,/_} ;;

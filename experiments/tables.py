@@ -42,7 +42,7 @@ def load_cells(results_dir: Path) -> tuple[dict[str, dict[str, dict]], dict[str,
         raise ValueError(f"{manifest}: not a mapping of cell names to lists of folders")
     groups, files = {}, {}
     for cell, folders in cells.items():
-        found: dict[str, Path] = {}
+        found: dict[str, tuple[Path, dict]] = {}  # variant -> (its file, its result)
         for folder in folders:
             group_dir = results_dir / folder
             if not group_dir.is_dir():
@@ -51,13 +51,13 @@ def load_cells(results_dir: Path) -> tuple[dict[str, dict[str, dict]], dict[str,
                 result = load_result(path)
                 variant = result["variant"]
                 if variant in found:
-                    raise ValueError(f"{manifest}: cell {cell}: {variant} is in both {found[variant]} and {path}; list only one")
+                    raise ValueError(f"{manifest}: cell {cell}: {variant} is in both {found[variant][0]} and {path}; list only one")
                 if "env" in result and f"{result['env']}_{result['algo']}" != cell:
                     raise ValueError(f"{path}: a result of {result['env']}_{result['algo']}, listed for cell {cell}")
-                found[variant] = path
+                found[variant] = (path, result)
         order = sorted(found, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))
-        files[cell] = {v: found[v] for v in order}
-        groups[cell] = {v: load_result(found[v]) for v in order}
+        files[cell] = {v: found[v][0] for v in order}
+        groups[cell] = {v: found[v][1] for v in order}
     return groups, files
 
 
