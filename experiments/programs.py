@@ -27,7 +27,7 @@ from experiments import partial
 from experiments.options import SweepConfig, Variant
 from lfnd_jax import config as config_lib
 from lfnd_jax import demos as demos_lib
-from lfnd_jax.demos import POLICY_DIR, Demonstrations, load_demos
+from lfnd_jax.demos import POLICY_DIR, Demonstrations, describe, digest, load_demos
 from lfnd_jax.envs import make_env
 from lfnd_jax.files import write_atomic
 from lfnd_jax.host_loop import Pending, train_return_text, wait_for
@@ -42,7 +42,8 @@ def demo_set(
     cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int, log=print
 ) -> Demonstrations:
     """The env's shipped set (`noise_ratio` None), or one regenerated at `noise_ratio` from the
-    shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from) `group_dir`.
+    shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from)
+    `group_dir`, with its `describe` record (and the device that made it) as a `.json` beside it.
     Processes that need the same set (a study's cells side by side, each one variant) take turns
     on a lock file beside it: one generates it, the others wait and load it. Each generating it
     compiles the same rollouts at once: on an H100 machine on 2026-12-23 four noise-ratio
@@ -69,8 +70,19 @@ def demo_set(
         )
         started = time.time()
         demos = make_demos(demos_cfg)[0]
-        lock_path.unlink()  # a process that opens it later finds the set written
         log(f"{group_dir.name}: {path.name} generated in {time.time() - started:.1f} s")
+        record_path = path.with_suffix(".json")  # committed in place of the set (.gitignore)
+        if record_path.exists():  # the set was removed, e.g. in a clone of committed results
+            recorded = json.loads(record_path.read_text())
+            if recorded["digest"] != digest(demos):
+                log(
+                    f"{group_dir.name}: warning: {path.name} regenerated on {jax.devices()[0].device_kind} differs from the "
+                    f"set in {record_path.name} (made on {recorded['generated_on']}); the variants trained now use this one "
+                    "(each result's demo_digest says which)"
+                )
+        else:
+            write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=jax.devices()[0].device_kind, git=git_revision())))
+        lock_path.unlink()  # a process that opens it later finds the set written
         return demos
 
 
@@ -433,12 +445,13 @@ def check_same_run(path: Path, before: dict, overrides: list[str], seeds: int) -
 
 
 class Group(NamedTuple):
-    """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants' files."""
+    """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants'
+    files; `demos` is None until a variant is to train on it."""
 
     name: str
     dir: Path
     noise_ratio: Optional[float]
-    demos: Demonstrations
+    demos: Optional[Demonstrations]
 
 
 def sweep_groups(
@@ -464,7 +477,7 @@ def sweep_groups(
         name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
         group_dir = Path(cfg.out) / name
         group_dir.mkdir(parents=True, exist_ok=True)
-        groups.append(Group(name, group_dir, ratio, demo_set(cfg, ratio, env, first_cfg.env.backend, group_dir, first_sched.episode_length, log)))
+        groups.append(Group(name, group_dir, ratio, None))
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
     earlier: list[dict] = []  # the results already there (earlier_evaluations)
     for name, (_, train_cfg, sched) in variants.items():
@@ -481,6 +494,11 @@ def sweep_groups(
                     log(f"{g.name}/{name}: stopped early before ({before['evals_done']} of {before['num_evals']} evaluations)")
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
+    loaded = {  # only the sets a variant trains on: a rerun of a finished study regenerates none
+        g.name: g._replace(demos=demo_set(cfg, g.noise_ratio, env, first_cfg.env.backend, g.dir, first_sched.episode_length, log))
+        for g in groups if any(g.name == trained.name for runs in buckets.values() for _, trained in runs)
+    }
+    buckets = {key: [(name, loaded[g.name]) for name, g in runs] for key, runs in buckets.items()}
     plans = []
     for runs in rollouts_last(list(buckets.values()), variants):
         _, train_cfg, sched = variants[runs[0][0]]
@@ -545,7 +563,7 @@ def sweep_groups(
                 overrides=variants[name].overrides, noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
                 git=git_revision(), demo_return_mean=float(returns.mean()),
                 demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
-                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None,
+                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None, demo_digest=digest(g.demos),
             )
             write_atomic(g.dir / f"{name}.json", json.dumps(result))
             final = np.asarray(result["eval_return"])[:, -1]

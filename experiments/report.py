@@ -40,10 +40,16 @@ def load_result(path: Path) -> dict:
 VARIANT_RANK = {name: i for i, name in enumerate(dict.fromkeys(name for study in STUDIES.values() for name in study))}
 
 
+def result_files(group_dir: Path) -> list[Path]:
+    """A group folder's variant files: its `*.json` but the records of its regenerated demo sets
+    (`demos_*.json`, written by `experiments.programs.demo_set`)."""
+    return sorted(p for p in group_dir.glob("*.json") if not p.name.startswith("demos_"))
+
+
 def load_group(group_dir: Path) -> dict[str, dict]:
     """The variant files of one group, by variant name, in `VARIANT_RANK`'s order (not the files'
     times, which a copy or a checkout changes)."""
-    results = {r["variant"]: r for r in map(load_result, sorted(group_dir.glob("*.json")))}
+    results = {r["variant"]: r for r in map(load_result, result_files(group_dir))}
     return {v: results[v] for v in sorted(results, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))}
 
 

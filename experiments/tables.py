@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.paper_tables import PAPER
-from experiments.report import VARIANT_RANK, beside_the_paper, load_result, plot_group, statistics, table
+from experiments.report import VARIANT_RANK, beside_the_paper, load_result, plot_group, result_files, statistics, table
 from lfnd_jax.files import write_atomic
 
 MANIFEST = "tables.json"
@@ -47,7 +47,7 @@ def load_cells(results_dir: Path) -> tuple[dict[str, dict[str, dict]], dict[str,
             group_dir = results_dir / folder
             if not group_dir.is_dir():
                 raise ValueError(f"{manifest}: cell {cell}: no folder {group_dir}")
-            for path in sorted(group_dir.glob("*.json")):
+            for path in result_files(group_dir):
                 result = load_result(path)
                 variant = result["variant"]
                 if variant in found:

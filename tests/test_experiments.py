@@ -21,12 +21,13 @@ from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main
 from experiments.options import STUDIES, SweepConfig, resolved, resolved_variants
 from experiments import partial
 from experiments.programs import compile_all, demo_set, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
-from experiments.report import main as report_main, report
+from experiments.report import main as report_main, report, result_files
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
 from experiments.tables import main as tables_main, render as render_tables
 from experiments.weight_groups import instance_groups, trajectory_groups
 from lfnd_jax import Demonstrations, load_demos, make_env, make_train_fn, save_demos
+from lfnd_jax.demos import digest
 
 ROOT = Path(__file__).resolve().parents[1]
 # The shipped inverted_pendulum expert and immature policies: sized for the cartpole (obs 4,
@@ -192,7 +193,7 @@ def test_a_command_that_another_continues_keeps_its_stopped_programs_unevaluated
     out = capsys.readouterr().out
     assert "cartpole_ppo_nr0.2/rl: stopped by its training budget (1e-09 s) after 1 of 2 evaluations, kept in " in out, out
     assert "not evaluated (evaluate_stopped=0)" in out and "evaluating its" not in out, out
-    assert not list(group.glob("*.json")) and len(list((group / ".partial").iterdir())) == 1
+    assert not result_files(group) and len(list((group / ".partial").iterdir())) == 1
     assert sweep_main(args + trainer) == 0
     out = capsys.readouterr().out
     assert "cartpole_ppo_nr0.2/rl: continues after evaluation 1 of 2" in out and "[2/2]" in out, out
@@ -274,6 +275,34 @@ def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path)
     np.testing.assert_array_equal(result["demos"].observations, made.observations)
 
 
+def test_a_regenerated_set_keeps_its_first_record_and_says_when_it_differs(tmp_path):
+    """A regenerated set gets a record beside it (what is committed in its place: .gitignore);
+    regenerated again, where the set file is gone as in a clone of the results, it is the same on
+    this device and the record stays; one that differs from the record is told, naming where the
+    recorded set was made, and the record (what the earlier results trained on) is kept."""
+    cfg = SweepConfig(env="cartpole", policies=POLICIES.split("=", 1)[1])
+    env, log = make_env("cartpole"), []
+    made = demo_set(cfg, 0.2, env, None, tmp_path, 200, log.append)
+    path, record_path = tmp_path / "demos_nr0.2_seed0.npz", tmp_path / "demos_nr0.2_seed0.json"
+    record = json.loads(record_path.read_text())
+    assert record["digest"] == digest(made) and record["noisy"] == made.noisy.tolist() and record["noise_ratio"] == 0.2
+    assert (record["file"], record["bytes"], record["generated_on"]) == (path.name, path.stat().st_size, jax.devices()[0].device_kind)
+    np.testing.assert_allclose(record["trajectory_returns"], made.returns(), rtol=1e-6)
+
+    path.unlink()
+    log.clear()
+    again = demo_set(cfg, 0.2, env, None, tmp_path, 200, log.append)
+    assert digest(again) == record["digest"] and len(log) == 1 and "generated in" in log[0], log
+    assert json.loads(record_path.read_text()) == record
+
+    record_path.write_text(json.dumps(dict(record, digest="0" * 64, generated_on="NVIDIA H100 80GB HBM3")))
+    path.unlink()
+    log.clear()
+    demo_set(cfg, 0.2, env, None, tmp_path, 200, log.append)
+    assert log[1].startswith(f"{tmp_path.name}: warning: demos_nr0.2_seed0.npz regenerated on ") and "(made on NVIDIA H100 80GB HBM3)" in log[1], log
+    assert json.loads(record_path.read_text())["digest"] == "0" * 64
+
+
 def test_stopped_results_evaluations_count_for_the_reserve_on_their_device_only():
     """(runs, seconds) per stopped result measured on this kind of device: 2 sets x 3 seeds in
     40 s, 1 x 3 in 25 s; a finished one, the H200's and one without timings are left out."""
@@ -316,7 +345,7 @@ def test_sweep_and_report_at_toy_size(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.count("not started") == 2 and "cartpole_ppo_nr0.2/linear10+log: not started" in out, out
     assert out.count("(less than 2 x 60 s kept back for its evaluation, eval_reserve_s)") == 2, out
-    assert not list(group.glob("*.json"))
+    assert not result_files(group)
     assert sweep_main(args + ["time_budget_s=1e-9"] + trainer) == 0
     out = capsys.readouterr().out
     assert out.count("stopped by its training budget (1e-09 s) after 1 of 2 evaluations") == 3, out
@@ -558,7 +587,8 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     """Two noise ratios of sets regenerated from the shipped pendulum policies on the cartpole,
     rl vs lfnd, 2 seeds: one group per ratio and the improvement table. LfND
     trains both ratios' sets in one program (rl, without demos, once for both); its curve at a
-    ratio is a single-set `make_train_fn` run's; a rerun skips every variant."""
+    ratio is a single-set `make_train_fn` run's; each result names its set's digest, as the set's
+    record does; a rerun skips every variant and, with the sets gone, regenerates none."""
     args = ["env=cartpole", "algo=ppo", "ratios=0.2,0.8", "variants=rl,lfnd", "seeds=2", f"out={tmp_path}", POLICIES]
     trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
     assert noise_ratio_main(args + trainer) == 0
@@ -571,6 +601,8 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
         expected = np.mean(np.mean(g["lfnd"]["eval_return"], axis=1)) / np.mean(np.mean(g["rl"]["eval_return"], axis=1))
         assert np.isclose(value, expected)
         assert (g["lfnd"]["sets_in_program"], g["rl"]["sets_in_program"], g["lfnd"]["noise_ratio"]) == (2, 1, ratio)
+        record = json.loads((tmp_path / f"cartpole_ppo_nr{ratio}" / f"demos_nr{ratio}_seed0.json").read_text())
+        assert g["lfnd"]["demo_digest"] == g["rl"]["demo_digest"] == record["digest"]  # the record is not read as a result
     assert group(0.2)["rl"]["eval_return"] == group(0.8)["rl"]["eval_return"]
 
     # seed 1 at ratio 0.8 from the two-ratio program = a single-set run of that seed
@@ -585,8 +617,13 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
         np.testing.assert_allclose(lfnd[k][1], per_eval, rtol=1e-5, err_msg=k)
 
     capsys.readouterr()
+    sets = sorted(tmp_path.glob("*/demos_nr*.npz"))
+    for path in sets:  # as in a clone of committed results (.gitignore): only the records are there
+        path.unlink()
     assert noise_ratio_main(args + trainer) == 0
-    assert capsys.readouterr().out.count("done before, skipped") == 4
+    out = capsys.readouterr().out
+    assert out.count("done before, skipped") == 4 and "generated in" not in out and len(sets) == 2, out
+    assert not any(path.exists() for path in sets)  # nothing to train, so no set regenerated
     # a piece of the study without lfnd (as a process beside LfND's trains it) compares from every file in out
     assert noise_ratio_main([a for a in args if not a.startswith("variants=")] + ["variants=rl"] + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 2

@@ -7,6 +7,7 @@ Python / numpy, never with the function under test. No environments, no training
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import re
 
@@ -994,3 +995,25 @@ def test_git_revision_is_fixed_at_the_first_call(monkeypatch):
         assert git_revision() == "abc1234"
     finally:
         git_revision.cache_clear()
+
+
+def test_a_sets_digest_is_its_content_not_its_meta_or_file(tmp_path):
+    """`digest` is the sha256 of the arrays as float32 / int32 / bool bytes, in that order, so it
+    is the same for a saved-and-loaded copy and for other `meta`, and changes with one reward;
+    `describe` adds the file's size and the flags to the set's meta."""
+    obs, act, rew = np.arange(12.0).reshape(2, 3, 2), np.zeros((2, 3, 1)), np.ones((2, 3))
+    demos = D.Demonstrations.from_arrays(obs, act, rew, lengths=[3, 2], noisy=[False, True], meta=dict(env="x"))
+    by_hand = hashlib.sha256(
+        obs.astype(np.float32).tobytes() + act.astype(np.float32).tobytes() + rew.astype(np.float32).tobytes()
+        + np.array([3, 2], np.int32).tobytes() + np.array([False, True]).tobytes()
+    ).hexdigest()
+    assert D.digest(demos) == by_hand
+    path = D.save_demos(demos, tmp_path / "set.npz")
+    assert D.digest(D.load_demos(path)) == by_hand
+    assert D.digest(dataclasses.replace(demos, meta=dict(env="y"))) == by_hand
+    changed = demos.rewards.copy()
+    changed[0, 1] = 2.0
+    assert D.digest(dataclasses.replace(demos, rewards=changed)) != by_hand
+    record = D.describe(demos, path)
+    assert record == dict(demos.meta, file="set.npz", bytes=path.stat().st_size, digest=by_hand, noisy=[False, True])
+    assert record["env"] == "x"

@@ -1,8 +1,8 @@
 """Demonstrations: sets of (s, a, r) trajectories, the shipped ones, and how new ones are made.
 
 `lfnd_jax.demos.dataset` holds the set itself (`Demonstrations`, `load_demos`, `save_demos`,
-`returns_to_go`, `instances`, `collect`, ...); its names are importable from here and load on
-first use (PEP 562), so `python -m lfnd_jax.demos` checks its options before jax is imported.
+`describe`, `digest`, `returns_to_go`, `instances`, `collect`, ...); its names are importable
+from here and load on first use (PEP 562), so `python -m lfnd_jax.demos` checks its options before jax is imported.
 `generate` builds noisy sets from an expert and a noise source, `__main__` is the CLI, and
 `train_experts` trains the policies the shipped sets come from.
 """
@@ -24,6 +24,8 @@ _DATASET_NAMES = (
     "Demonstrations",
     "check",
     "collect",
+    "describe",
+    "digest",
     "instances",
     "load_demos",
     "returns_to_go",

@@ -9,6 +9,7 @@ in [-1, 1], `rewards [N,T]`, `lengths [N]`, `noisy [N]` (ground truth, for repor
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 from pathlib import Path
@@ -217,6 +218,27 @@ def save_demos(demos: Demonstrations, path: Union[str, Path]) -> Path:
     data = io.BytesIO()
     np.savez_compressed(data, **arrays)
     return write_atomic(path, data.getvalue())
+
+
+def digest(demos: Demonstrations) -> str:
+    """sha256 of a set's content (observations, actions, rewards, lengths, `noisy`), not of its
+    file: two sets with it equal trained the same, whatever their `meta` or compression."""
+    h = hashlib.sha256()
+    for array in (demos.observations, demos.actions, demos.rewards):
+        h.update(np.ascontiguousarray(array, np.float32).tobytes())
+    h.update(np.ascontiguousarray(demos.lengths, np.int32).tobytes())
+    if demos.noisy is not None:
+        h.update(np.ascontiguousarray(demos.noisy, bool).tobytes())
+    return h.hexdigest()
+
+
+def describe(demos: Demonstrations, path: Union[str, Path]) -> dict:
+    """What the set file at `path` holds, in about a kilobyte: its `meta` (how it was made, each
+    trajectory's return and length), its `noisy` flags, the file's size and the set's `digest`.
+    Kept beside results in place of a file too large to commit (a regenerated humanoid set is
+    6 MB), and to check a regenerated copy against."""
+    noisy = None if demos.noisy is None else [bool(x) for x in demos.noisy]
+    return dict(demos.meta, file=Path(path).name, bytes=Path(path).stat().st_size, digest=digest(demos), noisy=noisy)
 
 
 def load_demos(
