@@ -494,9 +494,10 @@ def sweep_groups(
                     log(f"{g.name}/{name}: stopped early before ({before['evals_done']} of {before['num_evals']} evaluations)")
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
-    loaded = {  # only the sets a variant trains on: a rerun of a finished study regenerates none
+    needed = {g.name for runs in buckets.values() for _, g in runs}  # a rerun of a finished study loads no set
+    loaded = {
         g.name: g._replace(demos=demo_set(cfg, g.noise_ratio, env, first_cfg.env.backend, g.dir, first_sched.episode_length, log))
-        for g in groups if any(g.name == trained.name for runs in buckets.values() for _, trained in runs)
+        for g in groups if g.name in needed
     }
     buckets = {key: [(name, loaded[g.name]) for name, g in runs] for key, runs in buckets.items()}
     plans = []
