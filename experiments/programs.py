@@ -39,8 +39,8 @@ ITERATION_STATS = ("train_episode_return", "demo_weight_mean", "demo_weight_pos_
 
 
 def demo_set(
-    cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int, log=print
-) -> Demonstrations:
+    cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int, log=print, wait: bool = True
+) -> Optional[Demonstrations]:
     """The env's shipped set (`noise_ratio` None), or one regenerated at `noise_ratio` from the
     shipped policies (or `cfg.policies`') with `cfg.demo_seed`, saved in (and reloaded from)
     `group_dir`, with its `describe` record (and the device that made it) as a `.json` beside it.
@@ -48,7 +48,8 @@ def demo_set(
     on a lock file beside it: one generates it, the others wait and load it. Each generating it
     compiles the same rollouts at once: on an H100 machine on 2026-12-23 four noise-ratio
     processes (beside two others), each generating the same three sets, began their programs'
-    compiles about 430 s into a 515 s deadline (10-21 s in once the sets were on disk)."""
+    compiles about 430 s into a 515 s deadline (10-21 s in once the sets were on disk). With
+    `wait` False, None instead of waiting while another process holds the lock."""
     if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
     from lfnd_jax.demos.__main__ import DemosConfig, make_demos
@@ -59,6 +60,8 @@ def demo_set(
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            if not wait:
+                return None
             log(f"{group_dir.name}: waiting for another process to write {path.name}")
             fcntl.flock(lock, fcntl.LOCK_EX)
         if path.exists():
@@ -84,6 +87,21 @@ def demo_set(
             write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=jax.devices()[0].device_kind, git=git_revision())))
         lock_path.unlink()  # a process that opens it later finds the set written
         return demos
+
+
+def demo_sets(cfg: SweepConfig, groups: Sequence["Group"], env, backend: str, episode_length: int, log=print) -> list[Demonstrations]:
+    """`demo_set` of each of `groups`, in their order: first those no other process is
+    generating, then, waiting, the rest, so that processes side by side that need the same sets
+    (a noise-ratio study's cells) generate different ones at once instead of queueing on the
+    first."""
+    sets: dict[str, Demonstrations] = {}
+    for wait in (False, True):
+        for g in groups:
+            if g.name not in sets:
+                made = demo_set(cfg, g.noise_ratio, env, backend, g.dir, episode_length, log, wait)
+                if made is not None:
+                    sets[g.name] = made
+    return [sets[g.name] for g in groups]
 
 
 class Program(NamedTuple):
@@ -495,10 +513,9 @@ def sweep_groups(
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
     needed = {g.name for runs in buckets.values() for _, g in runs}  # a rerun of a finished study loads no set
-    loaded = {
-        g.name: g._replace(demos=demo_set(cfg, g.noise_ratio, env, first_cfg.env.backend, g.dir, first_sched.episode_length, log))
-        for g in groups if g.name in needed
-    }
+    to_load = [g for g in groups if g.name in needed]
+    made = demo_sets(cfg, to_load, env, first_cfg.env.backend, first_sched.episode_length, log)
+    loaded = {g.name: g._replace(demos=d) for g, d in zip(to_load, made)}
     buckets = {key: [(name, loaded[g.name]) for name, g in runs] for key, runs in buckets.items()}
     plans = []
     for runs in rollouts_last(list(buckets.values()), variants):

@@ -20,7 +20,7 @@ from experiments.noise_identification import NoiseIdConfig, checked_runs, main a
 from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, SweepConfig, resolved, resolved_variants
 from experiments import partial
-from experiments.programs import compile_all, demo_set, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
+from experiments.programs import Group, compile_all, demo_set, demo_sets, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report, result_files
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -273,6 +273,34 @@ def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path)
     waiter.join(60)
     assert second == ["b: waiting for another process to write demos_nr0.2_seed0.npz"]  # loaded, not generated
     np.testing.assert_array_equal(result["demos"].observations, made.observations)
+
+
+def test_processes_side_by_side_generate_different_sets_at_once(tmp_path):
+    """While another process generates the first set a sweep needs, the sweep generates the
+    second instead of queueing, then waits for the first and loads it; the sets come back in
+    the groups' order."""
+    cfg = SweepConfig(env="cartpole", policies=POLICIES.split("=", 1)[1])
+    env, log, result = make_env("cartpole"), [], {}
+    groups = [Group(name, tmp_path / name, ratio, None) for name, ratio in (("a", 0.2), ("b", 0.6))]
+    for g in groups:
+        g.dir.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    first = demo_set(cfg, 0.2, env, None, elsewhere, 200, lambda line: None)  # what the other process writes
+    with open(tmp_path / "a" / "demos_nr0.2_seed0.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # the other process, generating a's set
+        worker = threading.Thread(target=lambda: result.update(sets=demo_sets(cfg, groups, env, None, 200, log.append)))
+        worker.start()
+        deadline = time.time() + 120
+        while len(log) < 2 and time.time() < deadline:
+            time.sleep(0.05)
+        assert log[0].startswith("b: demos_nr0.6_seed0.npz generated in ") and log[1:] == ["a: waiting for another process to write demos_nr0.2_seed0.npz"], log
+        shutil.copy(elsewhere / "demos_nr0.2_seed0.npz", tmp_path / "a")
+    worker.join(60)
+    assert len(log) == 2, log  # a's set loaded, not generated
+    a, b = result["sets"]
+    np.testing.assert_array_equal(a.observations, first.observations)
+    assert (a.meta["noise_ratio"], b.meta["noise_ratio"]) == (0.2, 0.6)
 
 
 def test_a_regenerated_set_keeps_its_first_record_and_says_when_it_differs(tmp_path):
