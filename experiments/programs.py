@@ -74,23 +74,24 @@ def demo_set(
         started = time.time()
         demos = make_demos(demos_cfg)[0]
         log(f"{group_dir.name}: {path.name} generated in {time.time() - started:.1f} s")
+        device = jax.devices()[0].device_kind
         record_path = path.with_suffix(".json")  # committed in place of the set (.gitignore)
         if record_path.exists():  # the set was removed, e.g. in a clone of committed results
             recorded = json.loads(record_path.read_text())
             if recorded["digest"] != digest(demos):
                 log(
-                    f"{group_dir.name}: warning: {path.name} regenerated on {jax.devices()[0].device_kind} differs from the "
+                    f"{group_dir.name}: warning: {path.name} regenerated on {device} differs from the "
                     f"set in {record_path.name} (made on {recorded['generated_on']}); the variants trained now use this one "
                     "(each result's demo_digest says which)"
                 )
         else:
-            write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=jax.devices()[0].device_kind, git=git_revision())))
+            write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=device, git=git_revision())))
         lock_path.unlink()  # a process that opens it later finds the set written
         return demos
 
 
-def demo_sets(cfg: SweepConfig, groups: Sequence["Group"], env, backend: str, episode_length: int, log=print) -> list[Demonstrations]:
-    """`demo_set` of each of `groups`, in their order: first those no other process is
+def demo_sets(cfg: SweepConfig, groups: Sequence["Group"], env, backend: str, episode_length: int, log=print) -> dict[str, Demonstrations]:
+    """`demo_set` of each of `groups`, by group name: first those no other process is
     generating, then, waiting, the rest, so that processes side by side that need the same sets
     (a noise-ratio study's cells) generate different ones at once instead of queueing on the
     first."""
@@ -101,7 +102,7 @@ def demo_sets(cfg: SweepConfig, groups: Sequence["Group"], env, backend: str, ep
                 made = demo_set(cfg, g.noise_ratio, env, backend, g.dir, episode_length, log, wait)
                 if made is not None:
                     sets[g.name] = made
-    return [sets[g.name] for g in groups]
+    return sets
 
 
 class Program(NamedTuple):
@@ -463,13 +464,11 @@ def check_same_run(path: Path, before: dict, overrides: list[str], seeds: int) -
 
 
 class Group(NamedTuple):
-    """One results directory: a demo set (the shipped one, or one noise ratio's) and its variants'
-    files; `demos` is None until a variant is to train on it."""
+    """One results directory: its demo set's noise ratio (None: the shipped set) and its variants' files."""
 
     name: str
     dir: Path
     noise_ratio: Optional[float]
-    demos: Optional[Demonstrations]
 
 
 def sweep_groups(
@@ -495,7 +494,7 @@ def sweep_groups(
         name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
         group_dir = Path(cfg.out) / name
         group_dir.mkdir(parents=True, exist_ok=True)
-        groups.append(Group(name, group_dir, ratio, None))
+        groups.append(Group(name, group_dir, ratio))
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
     earlier: list[dict] = []  # the results already there (earlier_evaluations)
     for name, (_, train_cfg, sched) in variants.items():
@@ -513,10 +512,8 @@ def sweep_groups(
                 key = program_key(train_cfg) if cfg.merge_weightings else name
                 buckets.setdefault(key, []).append((name, g))
     needed = {g.name for runs in buckets.values() for _, g in runs}  # a rerun of a finished study loads no set
-    to_load = [g for g in groups if g.name in needed]
-    made = demo_sets(cfg, to_load, env, first_cfg.env.backend, first_sched.episode_length, log)
-    loaded = {g.name: g._replace(demos=d) for g, d in zip(to_load, made)}
-    buckets = {key: [(name, loaded[g.name]) for name, g in runs] for key, runs in buckets.items()}
+    sets = demo_sets(cfg, [g for g in groups if g.name in needed], env, first_cfg.env.backend, first_sched.episode_length, log)
+    set_digests = {name: digest(demos) for name, demos in sets.items()}
     plans = []
     for runs in rollouts_last(list(buckets.values()), variants):
         _, train_cfg, sched = variants[runs[0][0]]
@@ -525,7 +522,7 @@ def sweep_groups(
             continue
         joint = train_cfg.method.name in config_lib.JOINT_METHODS
         weights = [weight_spec_of(variants[name].train_cfg) for name, _ in runs] if joint else None
-        plans.append((runs, sched, True, program(train_cfg, env, [g.demos for _, g in runs], cfg.seeds, weights)))
+        plans.append((runs, sched, True, program(train_cfg, env, [sets[g.name] for _, g in runs], cfg.seeds, weights)))
     compiling_since = time.time()
     compiled, overlap = compile_all([plan[-1] for plan in plans], cfg.compile_workers), overlap_compiles(cfg.train_while_compiling)
     if plans:
@@ -574,14 +571,14 @@ def sweep_groups(
         compile_seconds = fn.ready_at() - compiling_since
         log(f"{label}: its init, chunk and evaluate had compiled {compile_seconds:.1f} s after the compiles began")
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
-            returns, noisy = g.demos.returns(), g.demos.noisy
+            returns, noisy = sets[g.name].returns(), sets[g.name].noisy
             result = dict(
                 result, variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
                 compile_seconds=compile_seconds, programs_compiled_together=len(plans), variants_in_program=in_program,
                 overrides=variants[name].overrides, noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
                 git=git_revision(), demo_return_mean=float(returns.mean()),
                 demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
-                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None, demo_digest=digest(g.demos),
+                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None, demo_digest=set_digests[g.name],
             )
             write_atomic(g.dir / f"{name}.json", json.dumps(result))
             final = np.asarray(result["eval_return"])[:, -1]

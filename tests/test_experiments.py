@@ -277,11 +277,11 @@ def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path)
 
 def test_processes_side_by_side_generate_different_sets_at_once(tmp_path):
     """While another process generates the first set a sweep needs, the sweep generates the
-    second instead of queueing, then waits for the first and loads it; the sets come back in
-    the groups' order."""
+    second instead of queueing, then waits for the first and loads it; the sets come back by
+    group name."""
     cfg = SweepConfig(env="cartpole", policies=POLICIES.split("=", 1)[1])
     env, log, result = make_env("cartpole"), [], {}
-    groups = [Group(name, tmp_path / name, ratio, None) for name, ratio in (("a", 0.2), ("b", 0.6))]
+    groups = [Group(name, tmp_path / name, ratio) for name, ratio in (("a", 0.2), ("b", 0.6))]
     for g in groups:
         g.dir.mkdir()
     elsewhere = tmp_path / "elsewhere"
@@ -298,7 +298,7 @@ def test_processes_side_by_side_generate_different_sets_at_once(tmp_path):
         shutil.copy(elsewhere / "demos_nr0.2_seed0.npz", tmp_path / "a")
     worker.join(60)
     assert len(log) == 2, log  # a's set loaded, not generated
-    a, b = result["sets"]
+    a, b = result["sets"]["a"], result["sets"]["b"]
     np.testing.assert_array_equal(a.observations, first.observations)
     assert (a.meta["noise_ratio"], b.meta["noise_ratio"]) == (0.2, 0.6)
 
