@@ -65,6 +65,7 @@ def demo_set(
             log(f"{group_dir.name}: waiting for another process to write {path.name}")
             fcntl.flock(lock, fcntl.LOCK_EX)
         if path.exists():
+            lock_path.unlink(missing_ok=True)  # left by a process that waited on it, or made anew by opening it
             return load_demos(path, env.observation_size, env.action_size, episode_length)
         policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
         demos_cfg = DemosConfig(
@@ -86,7 +87,7 @@ def demo_set(
                 )
         else:
             write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=device, git=git_revision())))
-        lock_path.unlink()  # a process that opens it later finds the set written
+        lock_path.unlink(missing_ok=True)  # a process that opens it later finds the set written
         return demos
 
 

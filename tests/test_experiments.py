@@ -248,7 +248,8 @@ def test_a_sweep_that_trains_while_it_compiles_writes_what_one_that_waits_does(t
 def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path):
     """A study's cells side by side need the same noise-ratio sets: the first to come generates
     a set (and removes its lock file), one that comes while the lock is held waits and then loads
-    what was written instead of compiling the same rollouts."""
+    what was written instead of compiling the same rollouts, and removes the lock file too (the
+    device's results kept one beside each set a waiting process had loaded)."""
     cfg = SweepConfig(env="cartpole", policies=POLICIES.split("=", 1)[1])
     env = make_env("cartpole")
     first, second = [], []
@@ -273,6 +274,9 @@ def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path)
     waiter.join(60)
     assert second == ["b: waiting for another process to write demos_nr0.2_seed0.npz"]  # loaded, not generated
     np.testing.assert_array_equal(result["demos"].observations, made.observations)
+    assert not (other / "demos_nr0.2_seed0.lock").exists()
+    demo_set(cfg, 0.2, env, None, other, 200, second.append)  # a later process opens (makes) a lock and loads
+    assert len(second) == 1 and not (other / "demos_nr0.2_seed0.lock").exists()
 
 
 def test_processes_side_by_side_generate_different_sets_at_once(tmp_path):
