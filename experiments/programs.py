@@ -52,8 +52,6 @@ def demo_set(
     `wait` False, None instead of waiting while another process holds the lock."""
     if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
-    from lfnd_jax.demos.__main__ import DemosConfig, make_demos
-
     path = group_dir / f"demos_nr{noise_ratio:g}_seed{cfg.demo_seed}.npz"
     lock_path = path.with_suffix(".lock")
     with open(lock_path, "a") as lock:
@@ -65,30 +63,43 @@ def demo_set(
             log(f"{group_dir.name}: waiting for another process to write {path.name}")
             fcntl.flock(lock, fcntl.LOCK_EX)
         if path.exists():
-            lock_path.unlink(missing_ok=True)  # left by a process that waited on it, or made anew by opening it
-            return load_demos(path, env.observation_size, env.action_size, episode_length)
-        policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
-        demos_cfg = DemosConfig(
-            env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
-            expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
-        )
-        started = time.time()
-        demos = make_demos(demos_cfg)[0]
-        log(f"{group_dir.name}: {path.name} generated in {time.time() - started:.1f} s")
-        device = jax.devices()[0].device_kind
-        record_path = path.with_suffix(".json")  # committed in place of the set (.gitignore)
-        if record_path.exists():  # the set was removed, e.g. in a clone of committed results
-            recorded = json.loads(record_path.read_text())
-            if recorded["digest"] != digest(demos):
-                log(
-                    f"{group_dir.name}: warning: {path.name} regenerated on {device} differs from the "
-                    f"set in {record_path.name} (made on {recorded['generated_on']}); the variants trained now use this one "
-                    "(each result's demo_digest says which)"
-                )
+            demos = load_demos(path, env.observation_size, env.action_size, episode_length)
         else:
-            write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=device, git=git_revision())))
-        lock_path.unlink(missing_ok=True)  # a process that opens it later finds the set written
+            demos = regenerate_set(cfg, noise_ratio, backend, path, episode_length, log)
+        # The set is on disk, so the lock has done its work: a process that opens the path later
+        # (making the file anew) finds the set and loads it. Two loaders may race to remove it.
+        lock_path.unlink(missing_ok=True)
         return demos
+
+
+def regenerate_set(cfg: SweepConfig, noise_ratio: float, backend: str, path: Path, episode_length: int, log=print) -> Demonstrations:
+    """`demo_set`'s set at `noise_ratio`, generated into `path`, and its record beside it; a record
+    already there (the set removed, e.g. in a clone of committed results) is kept, and a set that
+    differs from it is told."""
+    from lfnd_jax.demos.__main__ import DemosConfig, make_demos
+
+    policies = Path(cfg.policies) if cfg.policies else POLICY_DIR / cfg.env
+    demos_cfg = DemosConfig(
+        env=cfg.env, backend=backend, noise_ratio=noise_ratio, seed=cfg.demo_seed, episode_length=episode_length,
+        expert=str(policies / "expert.msgpack"), immature=str(policies / "immature.msgpack"), out=str(path),
+    )
+    started = time.time()
+    demos = make_demos(demos_cfg)[0]
+    group = path.parent.name
+    log(f"{group}: {path.name} generated in {time.time() - started:.1f} s")
+    device = jax.devices()[0].device_kind
+    record_path = path.with_suffix(".json")  # committed in place of the set (.gitignore)
+    if record_path.exists():
+        recorded = json.loads(record_path.read_text())
+        if recorded["digest"] != digest(demos):
+            log(
+                f"{group}: warning: {path.name} regenerated on {device} differs from the "
+                f"set in {record_path.name} (made on {recorded['generated_on']}); the variants trained now use this one "
+                "(each result's demo_digest says which)"
+            )
+    else:
+        write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=device, git=git_revision())))
+    return demos
 
 
 def demo_sets(cfg: SweepConfig, groups: Sequence["Group"], env, backend: str, episode_length: int, log=print) -> dict[str, Demonstrations]:
@@ -464,6 +475,18 @@ def check_same_run(path: Path, before: dict, overrides: list[str], seeds: int) -
         )
 
 
+def demo_facts(demos: Demonstrations) -> dict:
+    """A set's average return over all, the clean and the noisy trajectories (None where it has
+    none), and its content `digest`."""
+    returns, noisy = demos.returns(), demos.noisy
+    return dict(
+        demo_return_mean=float(returns.mean()),
+        demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
+        demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None,
+        demo_digest=digest(demos),
+    )
+
+
 class Group(NamedTuple):
     """One results directory: its demo set's noise ratio (None: the shipped set) and its variants' files."""
 
@@ -514,7 +537,7 @@ def sweep_groups(
                 buckets.setdefault(key, []).append((name, g))
     needed = {g.name for runs in buckets.values() for _, g in runs}  # a rerun of a finished study loads no set
     sets = demo_sets(cfg, [g for g in groups if g.name in needed], env, first_cfg.env.backend, first_sched.episode_length, log)
-    set_digests = {name: digest(demos) for name, demos in sets.items()}
+    set_facts = {name: demo_facts(demos) for name, demos in sets.items()}  # what every result on the set records
     plans = []
     for runs in rollouts_last(list(buckets.values()), variants):
         _, train_cfg, sched = variants[runs[0][0]]
@@ -572,14 +595,11 @@ def sweep_groups(
         compile_seconds = fn.ready_at() - compiling_since
         log(f"{label}: its init, chunk and evaluate had compiled {compile_seconds:.1f} s after the compiles began")
         for (name, g), result in zip(runs, results if uses_demos else results * len(runs)):
-            returns, noisy = sets[g.name].returns(), sets[g.name].noisy
             result = dict(
                 result, variant=name, study=cfg.study, env=cfg.env, algo=cfg.algo, seeds=list(range(cfg.seeds)),
                 compile_seconds=compile_seconds, programs_compiled_together=len(plans), variants_in_program=in_program,
                 overrides=variants[name].overrides, noise_ratio=g.noise_ratio, device=jax.devices()[0].device_kind,
-                git=git_revision(), demo_return_mean=float(returns.mean()),
-                demo_return_clean=float(returns[~noisy].mean()) if (~noisy).any() else None,
-                demo_return_noisy=float(returns[noisy].mean()) if noisy.any() else None, demo_digest=set_digests[g.name],
+                git=git_revision(), **set_facts[g.name],
             )
             write_atomic(g.dir / f"{name}.json", json.dumps(result))
             final = np.asarray(result["eval_return"])[:, -1]
