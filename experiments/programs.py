@@ -60,7 +60,7 @@ def demo_set(
         except BlockingIOError:
             if not wait:
                 return None
-            log(f"{group_dir.name}: waiting for another process to write {path.name}")
+            log(f"{group_dir.name}: waiting for another process to write or load {path.name}")
             fcntl.flock(lock, fcntl.LOCK_EX)
         if path.exists():
             demos = load_demos(path, env.observation_size, env.action_size, episode_length)

@@ -269,10 +269,10 @@ def test_processes_that_need_the_same_regenerated_set_generate_it_once(tmp_path)
         deadline = time.time() + 60
         while not second and time.time() < deadline:
             time.sleep(0.05)
-        assert second == ["b: waiting for another process to write demos_nr0.2_seed0.npz"]
+        assert second == ["b: waiting for another process to write or load demos_nr0.2_seed0.npz"]
         shutil.copy(path, other / path.name)  # what the other process writes
     waiter.join(60)
-    assert second == ["b: waiting for another process to write demos_nr0.2_seed0.npz"]  # loaded, not generated
+    assert second == ["b: waiting for another process to write or load demos_nr0.2_seed0.npz"]  # loaded, not generated
     np.testing.assert_array_equal(result["demos"].observations, made.observations)
     assert not (other / "demos_nr0.2_seed0.lock").exists()
     demo_set(cfg, 0.2, env, None, other, 200, second.append)  # a later process opens (makes) a lock and loads
@@ -298,7 +298,7 @@ def test_processes_side_by_side_generate_different_sets_at_once(tmp_path):
         deadline = time.time() + 120
         while len(log) < 2 and time.time() < deadline:
             time.sleep(0.05)
-        assert log[0].startswith("b: demos_nr0.6_seed0.npz generated in ") and log[1:] == ["a: waiting for another process to write demos_nr0.2_seed0.npz"], log
+        assert log[0].startswith("b: demos_nr0.6_seed0.npz generated in ") and log[1:] == ["a: waiting for another process to write or load demos_nr0.2_seed0.npz"], log
         shutil.copy(elsewhere / "demos_nr0.2_seed0.npz", tmp_path / "a")
     worker.join(60)
     assert len(log) == 2, log  # a's set loaded, not generated
