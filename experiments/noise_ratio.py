@@ -10,7 +10,8 @@ per variant (a rerun trains only the ratios whose file is missing). Then the imp
 of LfND over each other method — LfND's mean eval return over the learning curve divided by the
 method's, averaged over seeds — against the noise ratio: `DIR/<env>_<algo>_noise_ratio.{json,md,png}`,
 from every variant's file in DIR (those of other processes or runs too);
-a ratio where either run was stopped early is marked †. `deadline_s` (and `eval_reserve_s`,
+a ratio where either run was stopped early is marked †, one where the method trained on another
+set than LfND's (their `demo_digest`s differ) ‡. `deadline_s` (and `eval_reserve_s`,
 `evaluate_stopped`, `train_while_compiling`) as in `experiments.sweep`: each program gets what is left of the
 wall-clock deadline and the rest wait for a rerun, so a piece of the study fits a device command.
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
@@ -74,6 +75,29 @@ def stopped_early(groups: dict[float, dict[str, dict]]) -> dict[str, list[bool]]
     }
 
 
+def other_sets(groups: dict[float, dict[str, dict]]) -> dict[str, list[bool]]:
+    """Per method, per ratio: whether the method's run there trained on another set than LfND's
+    (both results name their set's `demo_digest`, and the two differ), so that its ratio compares
+    methods on different demos (marked ‡). A set regenerated on another kind of card can differ
+    from the first in its last bits (on 2026-12-24 each halfcheetah set regenerated on the CPU
+    differed from its H100 record), and a method trained again later trains on the regenerated
+    one. Methods without demos (rl) train on none and are never marked."""
+    def differ(g: dict[str, dict], method: str) -> bool:
+        digests = [g.get(v, {}).get("demo_digest") for v in ("lfnd", method)]
+        return method in config_lib.DEMO_METHODS and None not in digests and digests[0] != digests[1]
+
+    return {method: [differ(g, method) for g in groups.values()] for method in compared_methods(groups)}
+
+
+def comparison(env: str, algo: str, groups: dict[float, dict[str, dict]]) -> dict:
+    """The study's result (what `write` writes): per noise ratio (`groups`' keys, each ratio's
+    results by variant), LfND's improvement ratio over each method and the † and ‡ marks."""
+    return dict(
+        env=env, algo=algo, ratios=list(groups), improvement=improvement_ratios(groups), stopped_early=stopped_early(groups),
+        other_set=other_sets(groups),
+    )
+
+
 def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
     """The noise ratios and the `table`-study sweep that trains on their sets; `ConfigError` for
     `ratios` that are not numbers. `variants` may leave lfnd out: the comparison reads every
@@ -100,8 +124,7 @@ def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=p
     from experiments.programs import sweep_groups  # jax's import takes seconds: only once every option is checked
 
     group_dirs = sweep_groups(sweep_cfg, ratios, variants, log, started)
-    groups = {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)}
-    return dict(env=cfg.env, algo=cfg.algo, ratios=ratios, improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
+    return comparison(cfg.env, cfg.algo, {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)})
 
 
 def write(result: dict, out: Path) -> str:
@@ -119,9 +142,10 @@ def write(result: dict, out: Path) -> str:
         "|---" * (len(ratios) + 1) + "|",
     ]
     fig, ax = plt.subplots(figsize=(6, 4))
-    marks = result["stopped_early"]
+    marks, others = result["stopped_early"], result["other_set"]
     for method, values in result["improvement"].items():
-        lines.append(f"| {method} | " + " | ".join("–" if v is None else f"{v:.2f}" + " †" * d for v, d in zip(values, marks[method])) + " |")
+        cells = ("–" if v is None else f"{v:.2f}" + " †" * d + " ‡" * o for v, d, o in zip(values, marks[method], others[method]))
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
         ax.plot(ratios, [np.nan if v is None else v for v in values], marker="o", label=f"LfND / {method}")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("noise ratio")
@@ -136,6 +160,8 @@ def write(result: dict, out: Path) -> str:
         lines.append("\nNo ratio has both LfND's run and another method's yet (none started, or a deadline came first): a rerun with the same options trains what is missing.")
     if any(any(d) for d in marks.values()):
         lines.append("\n† LfND's or the method's run at that ratio was stopped by its time budget (`deadline_s`), so the two curves differ in length.")
+    if any(any(o) for o in others.values()):
+        lines.append("\n‡ the method's run at that ratio trained on another set than LfND's (their results' `demo_digest`s differ: the set was regenerated, e.g. on another kind of card).")
     text = "\n".join(lines) + "\n"
     write_atomic(out / f"{name}.md", text)
     return text

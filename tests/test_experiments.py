@@ -17,7 +17,7 @@ import pytest
 from fresh_main import run_main
 
 from experiments.noise_identification import NoiseIdConfig, checked_runs, main as noise_id_main
-from experiments.noise_ratio import improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
+from experiments.noise_ratio import comparison, improvement_ratios, main as noise_ratio_main, stopped_early, write as write_noise_ratio
 from experiments.options import STUDIES, SweepConfig, resolved, resolved_variants
 from experiments import partial
 from experiments.programs import Group, compile_all, demo_set, demo_sets, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
@@ -669,16 +669,32 @@ def test_noise_ratio_table_marks_ratios_with_a_stopped_run(tmp_path):
     groups = {0.0: {"rl": run([1.0, 3.0]), "lfnd": run([4.0, 4.0])}, 0.5: {"rl": run([2.0], True), "lfnd": run([1.0, 3.0])}}
     assert improvement_ratios(groups) == {"rl": [2.0, 1.0]}
     assert stopped_early(groups) == {"rl": [False, True]}
-    result = dict(env="cartpole", algo="ppo", ratios=[0.0, 0.5], improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
-    text = write_noise_ratio(result, tmp_path)
+    text = write_noise_ratio(comparison("cartpole", "ppo", groups), tmp_path)
     assert "| rl | 2.00 | 1.00 † |" in text and "stopped by its time budget" in text, text
-    assert "No ratio has both" not in text
+    assert "No ratio has both" not in text and "‡" not in text
+
+
+def test_noise_ratio_table_marks_ratios_where_a_method_trained_on_another_set(tmp_path):
+    """At ratio 0.5 IL's result names another set than LfND's (a set regenerated for a rerun of
+    IL alone): that cell carries a ‡ and the table says why; rl, which trains on no demos, and a
+    result without a digest (older JSONs) are never marked."""
+    run = lambda digest=None: {"eval_return": [[2.0]], "stopped_early": False, **({} if digest is None else {"demo_digest": digest})}
+    groups = {
+        0.0: {"lfnd": run("a"), "il": run("a"), "rl": run("shipped")},
+        0.5: {"lfnd": run("b"), "il": run("c"), "rl": run("shipped"), "pofd": run()},
+    }
+    result = comparison("cartpole", "ppo", groups)
+    assert result["ratios"] == [0.0, 0.5]
+    assert result["other_set"] == {"rl": [False, False], "il": [False, True], "pofd": [False, False]}
+    text = write_noise_ratio(result, tmp_path)
+    assert "| il | 1.00 | 1.00 ‡ |" in text and "| rl | 1.00 | 1.00 |" in text and "another set than LfND's" in text, text
+    assert json.loads((tmp_path / "cartpole_ppo_noise_ratio.json").read_text())["other_set"]["il"] == [False, True]
 
 
 def test_noise_ratio_table_says_when_nothing_can_be_compared_yet(tmp_path):
     """Only IL ran (LfND not started before the deadline): no ratio, and the table says a rerun trains the rest."""
     groups = {0.5: {"il": {"eval_return": [[1.0]], "stopped_early": False}}}
-    result = dict(env="cartpole", algo="ppo", ratios=[0.5], improvement=improvement_ratios(groups), stopped_early=stopped_early(groups))
+    result = comparison("cartpole", "ppo", groups)
     assert result["improvement"] == {"il": [None]}
     text = write_noise_ratio(result, tmp_path)
     assert "| il | – |" in text and "No ratio has both LfND's run and another method's yet" in text, text
