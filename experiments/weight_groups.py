@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments.options import Variant
-from experiments.programs import train_sets, train_seeds
+from experiments.programs import demo_facts, train_sets, train_seeds
 from lfnd_jax import config as config_lib
 from lfnd_jax import weighting
 from lfnd_jax.demos import DemoError, Demonstrations, instances, load_demos
@@ -116,8 +116,9 @@ def noise_identification(
     env_name = lfnd_cfg.env.name
     env = make_env(env_name, lfnd_cfg.env.backend)
     demos = load_demos(lfnd_cfg.demos or env_name, env.observation_size, env.action_size, sched.episode_length)
-    if demos.noisy is None:
-        raise DemoError(f"the {env_name} set has no `noisy` flags: nothing to identify")
+    if demos.noisy is None or demos.noisy.all() or not demos.noisy.any():
+        what = "no `noisy` flags" if demos.noisy is None else f"{int(demos.noisy.sum())} noisy of its {demos.num_trajectories} trajectories"
+        raise DemoError(f"the demo set {lfnd_cfg.demos or env_name!r} has {what}: the study needs clean and noisy trajectories to tell apart")
     if group_by == "trajectory" and demos.num_trajectories % groups:
         raise config_lib.ConfigError(
             f"group_by=trajectory: groups={groups} must divide the set's {demos.num_trajectories} trajectories "
@@ -145,10 +146,9 @@ def noise_identification(
         curves = np.asarray(il_metrics["eval"]["eval_return"][g])  # [S, E]
         rows.append(dict(group=g + 1, **group.meta, il_mean=curves.mean(axis=1).tolist(), il_max=curves.max(axis=1).tolist(), il_final=curves[:, -1].tolist()))
         log(f"group {g + 1}/{groups}: mean weight {group.meta['mean_weight']:.3f}, noisy {group.meta['noisy_fraction']:.2f}, IL final {curves[:, -1].mean():.1f}")
-    returns = demos.returns()
     return dict(
         env=env_name, algo=lfnd_cfg.algo.name, seeds=list(range(seeds)), overrides=lfnd["overrides"], weighting=lfnd_cfg.method.weighting, group_by=group_by,
         auroc=auroc, lfnd_final_return=np.asarray(lfnd["lfnd_final_return"]).tolist(), groups=rows,
         env_steps=lfnd["env_steps"], device=jax.devices()[0].device_kind, git=git_revision(), lfnd_device=lfnd["device"], lfnd_git=lfnd["git"],
-        demo_return_clean=float(returns[~demos.noisy].mean()), demo_return_noisy=float(returns[demos.noisy].mean()),
+        **demo_facts(demos),
     )

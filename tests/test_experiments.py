@@ -584,6 +584,24 @@ def test_noise_identification_at_toy_size(tmp_path, noisy_demos, monkeypatch, ca
     assert "group_by=trajectory: groups=3 must divide the set's 8 trajectories (e.g. 2, 4, 8)" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("flags, what", [(None, "no `noisy` flags"), (False, "0 noisy of its 4 trajectories")])
+def test_noise_identification_refuses_a_set_without_both_kinds_of_trajectory(tmp_path, clean_demos, monkeypatch, capsys, flags, what):
+    """A set without flags, or all clean, has nothing to tell apart (its AUROC and noisy-return
+    mean are undefined): one line naming the set, before LfND trains."""
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("LfND trained")
+
+    monkeypatch.setattr("experiments.weight_groups.train_seeds", no_training)
+    d = clean_demos
+    demos = Demonstrations.from_arrays(d.observations, d.actions, d.rewards, lengths=d.lengths, noisy=None if flags is None else [flags] * d.num_trajectories)
+    demo_file = save_demos(demos, tmp_path / "clean.npz")
+    args = ["env=cartpole", "algo=ppo", "seeds=1", "groups=2", f"out={tmp_path}", "--", "size=tiny", f"demos={demo_file}"]
+    assert noise_id_main(args) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: the demo set '{demo_file}' has {what}: the study needs clean and noisy trajectories to tell apart\n", err
+
+
 def test_trajectory_groups_keep_whole_trajectories_in_weight_order():
     """Trajectories sorted by their instances' mean weight (hand values), two per group, each
     group's instances, flags and sizes those of its trajectories."""
