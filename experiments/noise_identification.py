@@ -19,7 +19,8 @@ for trajectory groups), and step 1's weights to
 `lfnd_weights.npz` there as soon as LfND is trained: a rerun with the same options reads them
 instead of training LfND again, so the study fits two device commands where it does not fit one
 (another run's weights in that file are an error naming it). Seeds are 0..n-1. The demo set is
-the trainer's `demos=` (after `--`; a path or a shipped set's name), else the env's shipped set.
+the trainer's `demos=` (after `--`; a path or a shipped set's name), else the env's shipped set;
+it must have both clean and noisy trajectories (else one error line naming it, before LfND trains).
 The trainer's overrides go to both runs, but for LfND's own `method.*` keys (its weighting,
 `method.delta`, `method.bootstrap_truncated`, ...), which go to LfND alone.
 Every option, the trainer's too, is checked before the training (`experiments.weight_groups`)
