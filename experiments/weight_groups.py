@@ -115,10 +115,11 @@ def noise_identification(
     il_cfg = runs["il"].train_cfg
     env_name = lfnd_cfg.env.name
     env = make_env(env_name, lfnd_cfg.env.backend)
-    demos = load_demos(lfnd_cfg.demos or env_name, env.observation_size, env.action_size, sched.episode_length)
+    source = lfnd_cfg.demos or env_name  # a path, or the env's shipped set
+    demos = load_demos(source, env.observation_size, env.action_size, sched.episode_length)
     if demos.noisy is None or demos.noisy.all() or not demos.noisy.any():
         what = "no `noisy` flags" if demos.noisy is None else f"{int(demos.noisy.sum())} noisy of its {demos.num_trajectories} trajectories"
-        raise DemoError(f"the demo set {lfnd_cfg.demos or env_name!r} has {what}: the study needs clean and noisy trajectories to tell apart")
+        raise DemoError(f"the demo set {source!r} has {what}: the study needs clean and noisy trajectories to tell apart")
     if group_by == "trajectory" and demos.num_trajectories % groups:
         raise config_lib.ConfigError(
             f"group_by=trajectory: groups={groups} must divide the set's {demos.num_trajectories} trajectories "
