@@ -15,6 +15,8 @@ set than LfND's (their `demo_digest`s differ) ‡. `deadline_s` (and `eval_reser
 `evaluate_stopped`, `train_while_compiling`) as in `experiments.sweep`: each program gets what is left of the
 wall-clock deadline and the rest wait for a rerun, so a piece of the study fits a device command.
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
+`from_dirs=A,B,...` trains nothing: it writes to `out` the comparison of the ratio groups already
+in those study folders (a study run in pieces, on other days or cards), naming each ratio's folders.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ class NoiseRatioConfig:
     eval_reserve_s: float = 60.0  # kept back for the first program's evaluation, then from measured ones (deadline_s)
     evaluate_stopped: int = 1  # as experiments.sweep's (0: a command that another continues)
     train_while_compiling: Optional[int] = None  # as experiments.sweep's (none: 1 but on the CPU)
+    from_dirs: Optional[str] = None  # comma list of study folders: compare their groups into out, train nothing
 
 
 def compared_methods(groups: dict[float, dict[str, dict]]) -> list[str]:
@@ -96,6 +99,50 @@ def comparison(env: str, algo: str, groups: dict[float, dict[str, dict]]) -> dic
         env=env, algo=algo, ratios=list(groups), improvement=improvement_ratios(groups), stopped_early=stopped_early(groups),
         other_set=other_sets(groups),
     )
+
+
+def collected_groups(env: str, algo: str, dirs: list[Path]) -> dict[float, dict[str, dict]]:
+    """Each ratio's results by variant from the `<env>_<algo>_nr<ratio>/` groups of several study
+    folders (pieces of the study run on other days or cards), ratios ascending. `ConfigError` for
+    a folder without such a group, and for a variant at one ratio in two folders (which of the two
+    counts would be a guess)."""
+    prefix = f"{env}_{algo}_nr"
+    groups: dict[float, dict[str, dict]] = {}
+    found_in: dict[tuple[float, str], Path] = {}
+    for folder in dirs:
+        if not folder.is_dir():
+            raise config_lib.ConfigError(f"from_dirs: {folder} is not a folder")
+        group_dirs = sorted(p for p in folder.glob(f"{prefix}*") if p.is_dir())
+        if not group_dirs:
+            raise config_lib.ConfigError(f"from_dirs: {folder} has no {prefix}<ratio>/ folder")
+        for group_dir in group_dirs:
+            try:
+                ratio = float(group_dir.name[len(prefix):])
+            except ValueError:
+                raise config_lib.ConfigError(f"from_dirs: {group_dir} is not named {prefix}<ratio>") from None
+            try:
+                results = load_group(group_dir)
+            except ValueError as err:  # a file there that is not a sweep result
+                raise config_lib.ConfigError(f"from_dirs: {err}") from None
+            for variant, result in results.items():
+                if (ratio, variant) in found_in:
+                    raise config_lib.ConfigError(
+                        f"from_dirs: {variant} at noise ratio {ratio:g} is in both {found_in[ratio, variant]} and {group_dir}: keep one"
+                    )
+                found_in[ratio, variant] = group_dir
+                groups.setdefault(ratio, {})[variant] = result
+    return {ratio: groups[ratio] for ratio in sorted(groups)}
+
+
+def collected_comparison(cfg: NoiseRatioConfig, trainer_overrides: list[str]) -> dict:
+    """`from_dirs`: the comparison of the folders' groups (`collected_groups`), with each ratio's
+    folders as `sources`; nothing trains, so trainer overrides are refused."""
+    if trainer_overrides:
+        raise config_lib.ConfigError(f"from_dirs compares finished runs; the trainer overrides {' '.join(trainer_overrides)} would change nothing: drop them")
+    dirs = [Path(d) for d in cfg.from_dirs.split(",") if d]
+    groups = collected_groups(cfg.env, cfg.algo, dirs)
+    sources = {f"{ratio:g}": [str(d) for d in dirs if (d / f"{cfg.env}_{cfg.algo}_nr{ratio:g}").is_dir()] for ratio in groups}
+    return dict(comparison(cfg.env, cfg.algo, groups), sources=sources)
 
 
 def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
@@ -162,6 +209,8 @@ def write(result: dict, out: Path) -> str:
         lines.append("\n† LfND's or the method's run at that ratio was stopped by its time budget (`deadline_s`), so the two curves differ in length.")
     if any(any(o) for o in others.values()):
         lines.append("\n‡ the method's run at that ratio trained on another set than LfND's (their results' `demo_digest`s differ: the set was regenerated, e.g. on another kind of card).")
+    if "sources" in result:
+        lines.append("\nFrom: " + "; ".join(f"{r}: {', '.join(dirs)}" for r, dirs in result["sources"].items()) + ".")
     text = "\n".join(lines) + "\n"
     write_atomic(out / f"{name}.md", text)
     return text
@@ -170,7 +219,8 @@ def write(result: dict, out: Path) -> str:
 def main(argv: Optional[list] = None) -> int:
     def body() -> None:
         cfg, trainer_overrides = parse_options(list(sys.argv[1:] if argv is None else argv), NoiseRatioConfig())
-        print(write(noise_ratio_study(cfg, trainer_overrides), Path(cfg.out)))
+        study = collected_comparison if cfg.from_dirs else noise_ratio_study
+        print(write(study(cfg, trainer_overrides), Path(cfg.out)))
 
     return run_cli(body)
 

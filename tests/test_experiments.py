@@ -119,6 +119,8 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.noise_ratio", ["ratios=0,a"], "ratios must be a comma list of numbers, got '0,a'"),
         ("experiments.noise_ratio", ["variants=rl,lfnd,nope"], "unknown variant(s) nope of study table; valid: rl, lfnd_now, il, lba, pofd, lfnd"),
         ("experiments.noise_ratio", ["--", "algo=sac"], "unknown algo 'sac'; valid: ppo, trpo"),
+        ("experiments.noise_ratio", ["from_dirs=/nonexistent"], "from_dirs: /nonexistent is not a folder"),
+        ("experiments.noise_ratio", ["from_dirs=/", "--", "size=tiny"], "from_dirs compares finished runs; the trainer overrides size=tiny would change nothing: drop them"),
         ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, group_by, out (trainer overrides go after --)"),
         ("experiments.noise_identification", ["groups=1"], "groups must be >= 2, got 1"),
         ("experiments.noise_identification", ["group_by=episode"], "group_by must be one of instance, trajectory, got 'episode'"),
@@ -717,6 +719,38 @@ def test_noise_ratio_table_says_when_nothing_can_be_compared_yet(tmp_path):
     text = write_noise_ratio(result, tmp_path)
     assert "| il | – |" in text and "No ratio has both LfND's run and another method's yet" in text, text
     assert (tmp_path / "cartpole_ppo_noise_ratio.png").exists()
+
+
+def test_noise_ratio_from_dirs_compares_a_study_run_in_pieces(tmp_path):
+    """`from_dirs`: ratios 0 and 1 in one folder, 0.5 in another (a later run, another card),
+    compared into a third with nothing trained. Hand-computed: LfND's curve means 4, 6, 3 over
+    IL's 2, 3, 3 -> 2.00, 2.00, 1.00; each ratio names its folder; a variant at one ratio in two
+    folders, or a folder without ratio groups, is one line naming them."""
+    def put(folder: Path, ratio: str, curves: dict[str, list[float]]) -> None:
+        group = folder / f"cartpole_ppo_nr{ratio}"
+        group.mkdir(parents=True)
+        for variant, curve in curves.items():
+            result = dict(variant=variant, eval_return=[curve], env_steps=[1, 2], seeds=[0], stopped_early=False)
+            (group / f"{variant}.json").write_text(json.dumps(result))
+        (group / f"demos_nr{ratio}_seed0.json").write_text("{}")  # a set's record: not a result
+
+    first, later, out = tmp_path / "first", tmp_path / "later", tmp_path / "out"
+    put(first, "0", {"lfnd": [4.0, 4.0], "il": [1.0, 3.0]})
+    put(first, "1", {"lfnd": [3.0, 3.0], "il": [3.0, 3.0]})
+    put(later, "0.5", {"lfnd": [6.0, 6.0], "il": [3.0, 3.0]})
+    args = ["env=cartpole", "algo=ppo", f"out={out}"]
+    assert noise_ratio_main(args + [f"from_dirs={first},{later}"]) == 0
+    result = json.loads((out / "cartpole_ppo_noise_ratio.json").read_text())
+    assert result["ratios"] == [0.0, 0.5, 1.0] and result["improvement"] == {"il": [2.0, 2.0, 1.0]}
+    assert result["sources"] == {"0": [str(first)], "0.5": [str(later)], "1": [str(first)]}
+    text = (out / "cartpole_ppo_noise_ratio.md").read_text()
+    assert "| il | 2.00 | 2.00 | 1.00 |" in text and f"From: 0: {first}; 0.5: {later}; 1: {first}." in text, text
+
+    put(later, "1", {"il": [1.0, 1.0]})
+    stdout, stderr = run_main("experiments.noise_ratio", args + [f"from_dirs={first},{later}"], ROOT)
+    assert stdout[0] == "2" and stderr == f"error: from_dirs: il at noise ratio 1 is in both {first / 'cartpole_ppo_nr1'} and {later / 'cartpole_ppo_nr1'}: keep one\n"
+    stdout, stderr = run_main("experiments.noise_ratio", args + [f"from_dirs={first},{out}"], ROOT)
+    assert stdout[0] == "2" and stderr == f"error: from_dirs: {out} has no cartpole_ppo_nr<ratio>/ folder\n"
 
 
 def test_make_demo_sets_script_trains_and_writes_a_set_at_toy_size(tmp_path):
