@@ -28,8 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
-
 from experiments.report import load_group, statistics
 from experiments.options import STUDIES, SweepConfig, parse_options, resolved_variants, run_cli, selected
 from lfnd_jax import config as config_lib
@@ -193,7 +191,8 @@ def write(result: dict, out: Path) -> str:
     for method, values in result["improvement"].items():
         cells = ("–" if v is None else f"{v:.2f}" + " †" * d + " ‡" * o for v, d, o in zip(values, marks[method], others[method]))
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-        ax.plot(ratios, [np.nan if v is None else v for v in values], marker="o", label=f"LfND / {method}")
+        known = [(r, v) for r, v in zip(ratios, values) if v is not None]  # a line through the ratios the method ran at
+        ax.plot([r for r, _ in known], [v for _, v in known], marker="o", label=f"LfND / {method}")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("noise ratio")
     ax.set_ylabel("improvement ratio")
