@@ -99,14 +99,15 @@ def comparison(env: str, algo: str, groups: dict[float, dict[str, dict]]) -> dic
     )
 
 
-def collected_groups(env: str, algo: str, dirs: list[Path]) -> dict[float, dict[str, dict]]:
+def collected_groups(env: str, algo: str, dirs: list[Path]) -> tuple[dict[float, dict[str, dict]], dict[float, list[str]]]:
     """Each ratio's results by variant from the `<env>_<algo>_nr<ratio>/` groups of several study
-    folders (pieces of the study run on other days or cards), ratios ascending. `ConfigError` for
-    a folder without such a group, and for a variant at one ratio in two folders (which of the two
-    counts would be a guess)."""
+    folders (pieces of the study run on other days or cards), ratios ascending, and each ratio's
+    folders. `ConfigError` for a folder without such a group, and for a variant at one ratio in
+    two folders (which of the two counts would be a guess)."""
     prefix = f"{env}_{algo}_nr"
     groups: dict[float, dict[str, dict]] = {}
     found_in: dict[tuple[float, str], Path] = {}
+    sources: dict[float, list[str]] = {}
     for folder in dirs:
         if not folder.is_dir():
             raise config_lib.ConfigError(f"from_dirs: {folder} is not a folder")
@@ -129,7 +130,8 @@ def collected_groups(env: str, algo: str, dirs: list[Path]) -> dict[float, dict[
                     )
                 found_in[ratio, variant] = group_dir
                 groups.setdefault(ratio, {})[variant] = result
-    return {ratio: groups[ratio] for ratio in sorted(groups)}
+            sources.setdefault(ratio, []).append(str(folder))
+    return {ratio: groups.get(ratio, {}) for ratio in sorted(sources)}, {ratio: sources[ratio] for ratio in sorted(sources)}
 
 
 def collected_comparison(cfg: NoiseRatioConfig, trainer_overrides: list[str]) -> dict:
@@ -137,10 +139,8 @@ def collected_comparison(cfg: NoiseRatioConfig, trainer_overrides: list[str]) ->
     folders as `sources`; nothing trains, so trainer overrides are refused."""
     if trainer_overrides:
         raise config_lib.ConfigError(f"from_dirs compares finished runs; the trainer overrides {' '.join(trainer_overrides)} would change nothing: drop them")
-    dirs = [Path(d) for d in cfg.from_dirs.split(",") if d]
-    groups = collected_groups(cfg.env, cfg.algo, dirs)
-    sources = {f"{ratio:g}": [str(d) for d in dirs if (d / f"{cfg.env}_{cfg.algo}_nr{ratio:g}").is_dir()] for ratio in groups}
-    return dict(comparison(cfg.env, cfg.algo, groups), sources=sources)
+    groups, sources = collected_groups(cfg.env, cfg.algo, [Path(d) for d in cfg.from_dirs.split(",") if d])
+    return dict(comparison(cfg.env, cfg.algo, groups), sources={f"{ratio:g}": folders for ratio, folders in sources.items()})
 
 
 def study_sweep(cfg: NoiseRatioConfig) -> tuple[list[float], SweepConfig]:
