@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from experiments.report import load_group, statistics
+from experiments.report import DuplicateResult, load_group, merged_group, statistics
 from experiments.options import STUDIES, SweepConfig, parse_options, resolved_variants, run_cli, selected
 from lfnd_jax import config as config_lib
 from lfnd_jax.files import save_figure, write_atomic
@@ -103,35 +103,30 @@ def collected_groups(env: str, algo: str, dirs: list[Path]) -> tuple[dict[float,
     """Each ratio's results by variant from the `<env>_<algo>_nr<ratio>/` groups of several study
     folders (pieces of the study run on other days or cards), ratios ascending, and each ratio's
     folders. `ConfigError` for a folder without such a group, and for a variant at one ratio in
-    two folders (which of the two counts would be a guess)."""
+    two folders (`report.merged_group`)."""
     prefix = f"{env}_{algo}_nr"
-    groups: dict[float, dict[str, dict]] = {}
-    found_in: dict[tuple[float, str], Path] = {}
-    sources: dict[float, list[str]] = {}
+    group_dirs: dict[float, list[Path]] = {}
     for folder in dirs:
         if not folder.is_dir():
             raise config_lib.ConfigError(f"from_dirs: {folder} is not a folder")
-        group_dirs = sorted(p for p in folder.glob(f"{prefix}*") if p.is_dir())
-        if not group_dirs:
+        found = sorted(p for p in folder.glob(f"{prefix}*") if p.is_dir())
+        if not found:
             raise config_lib.ConfigError(f"from_dirs: {folder} has no {prefix}<ratio>/ folder")
-        for group_dir in group_dirs:
+        for group_dir in found:
             try:
                 ratio = float(group_dir.name[len(prefix):])
             except ValueError:
                 raise config_lib.ConfigError(f"from_dirs: {group_dir} is not named {prefix}<ratio>") from None
-            try:
-                results = load_group(group_dir)
-            except ValueError as err:  # a file there that is not a sweep result
-                raise config_lib.ConfigError(f"from_dirs: {err}") from None
-            for variant, result in results.items():
-                if (ratio, variant) in found_in:
-                    raise config_lib.ConfigError(
-                        f"from_dirs: {variant} at noise ratio {ratio:g} is in both {found_in[ratio, variant]} and {group_dir}: keep one"
-                    )
-                found_in[ratio, variant] = group_dir
-                groups.setdefault(ratio, {})[variant] = result
-            sources.setdefault(ratio, []).append(str(folder))
-    return {ratio: groups.get(ratio, {}) for ratio in sorted(sources)}, {ratio: sources[ratio] for ratio in sorted(sources)}
+            group_dirs.setdefault(ratio, []).append(group_dir)
+    groups = {}
+    for ratio in sorted(group_dirs):
+        try:
+            groups[ratio] = {variant: result for variant, (_, result) in merged_group(group_dirs[ratio]).items()}
+        except DuplicateResult as err:
+            raise config_lib.ConfigError(f"from_dirs: {err}: keep one") from None
+        except ValueError as err:  # a file there that is not a sweep result
+            raise config_lib.ConfigError(f"from_dirs: {err}") from None
+    return groups, {ratio: [str(d.parent) for d in group_dirs[ratio]] for ratio in groups}
 
 
 def collected_comparison(cfg: NoiseRatioConfig, trainer_overrides: list[str]) -> dict:

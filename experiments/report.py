@@ -53,6 +53,25 @@ def load_group(group_dir: Path) -> dict[str, dict]:
     return {v: results[v] for v in sorted(results, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))}
 
 
+class DuplicateResult(ValueError):
+    """A variant found in two of the group folders that together hold one group."""
+
+
+def merged_group(group_dirs: list[Path]) -> dict[str, tuple[Path, dict]]:
+    """Variant -> (its file, its result) over the group folders that together hold one group (a
+    table cell or a noise ratio run in pieces), in `VARIANT_RANK`'s order; `DuplicateResult`
+    naming both files of a variant found twice (which of the two counts would be a guess)."""
+    found: dict[str, tuple[Path, dict]] = {}
+    for group_dir in group_dirs:
+        for path in result_files(group_dir):
+            result = load_result(path)
+            variant = result["variant"]
+            if variant in found:
+                raise DuplicateResult(f"{variant} is in both {found[variant][0]} and {path}")
+            found[variant] = (path, result)
+    return {v: found[v] for v in sorted(found, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))}
+
+
 def statistics(result: dict) -> dict[str, np.ndarray]:
     """Per seed: mean over the curve (Table 1), max (Table 2) and final eval return."""
     curves = np.asarray(result["eval_return"])

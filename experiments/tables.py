@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.paper_tables import PAPER
-from experiments.report import VARIANT_RANK, beside_the_paper, load_result, plot_group, result_files, statistics, table
+from experiments.report import DuplicateResult, beside_the_paper, merged_group, plot_group, statistics, table
 from lfnd_jax.files import write_atomic
 
 MANIFEST = "tables.json"
@@ -42,22 +42,19 @@ def load_cells(results_dir: Path) -> tuple[dict[str, dict[str, dict]], dict[str,
         raise ValueError(f"{manifest}: not a mapping of cell names to lists of folders")
     groups, files = {}, {}
     for cell, folders in cells.items():
-        found: dict[str, tuple[Path, dict]] = {}  # variant -> (its file, its result)
-        for folder in folders:
-            group_dir = results_dir / folder
+        group_dirs = [results_dir / folder for folder in folders]
+        for group_dir in group_dirs:
             if not group_dir.is_dir():
                 raise ValueError(f"{manifest}: cell {cell}: no folder {group_dir}")
-            for path in result_files(group_dir):
-                result = load_result(path)
-                variant = result["variant"]
-                if variant in found:
-                    raise ValueError(f"{manifest}: cell {cell}: {variant} is in both {found[variant][0]} and {path}; list only one")
-                if "env" in result and f"{result['env']}_{result['algo']}" != cell:
-                    raise ValueError(f"{path}: a result of {result['env']}_{result['algo']}, listed for cell {cell}")
-                found[variant] = (path, result)
-        order = sorted(found, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))
-        files[cell] = {v: found[v][0] for v in order}
-        groups[cell] = {v: found[v][1] for v in order}
+        try:
+            found = merged_group(group_dirs)
+        except DuplicateResult as err:
+            raise ValueError(f"{manifest}: cell {cell}: {err}; list only one") from None
+        for path, result in found.values():
+            if "env" in result and f"{result['env']}_{result['algo']}" != cell:
+                raise ValueError(f"{path}: a result of {result['env']}_{result['algo']}, listed for cell {cell}")
+        files[cell] = {v: path for v, (path, _) in found.items()}
+        groups[cell] = {v: result for v, (_, result) in found.items()}
     return groups, files
 
 

@@ -748,7 +748,7 @@ def test_noise_ratio_from_dirs_compares_a_study_run_in_pieces(tmp_path):
 
     put(later, "1", {"il": [1.0, 1.0]})
     stdout, stderr = run_main("experiments.noise_ratio", args + [f"from_dirs={first},{later}"], ROOT)
-    assert stdout[0] == "2" and stderr == f"error: from_dirs: il at noise ratio 1 is in both {first / 'cartpole_ppo_nr1'} and {later / 'cartpole_ppo_nr1'}: keep one\n"
+    assert stdout[0] == "2" and stderr == f"error: from_dirs: il is in both {first / 'cartpole_ppo_nr1/il.json'} and {later / 'cartpole_ppo_nr1/il.json'}: keep one\n"
     stdout, stderr = run_main("experiments.noise_ratio", args + [f"from_dirs={first},{out}"], ROOT)
     assert stdout[0] == "2" and stderr == f"error: from_dirs: {out} has no cartpole_ppo_nr<ratio>/ folder\n"
 
