@@ -17,6 +17,8 @@ wall-clock deadline and the rest wait for a rerun, so a piece of the study fits 
 Every option, the trainer's too, is checked before jax is imported (a typo costs half a second).
 `from_dirs=A,B,...` trains nothing: it writes to `out` the comparison of the ratio groups already
 in those study folders (a study run in pieces, on other days or cards), naming each ratio's folders.
+`sets_only=1` trains nothing either: it generates each ratio's set into `out` and stops, so that
+a device command given those folders spends its time training rather than compiling rollouts.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class NoiseRatioConfig:
     evaluate_stopped: int = 1  # as experiments.sweep's (0: a command that another continues)
     train_while_compiling: Optional[int] = None  # as experiments.sweep's (none: 1 but on the CPU)
     from_dirs: Optional[str] = None  # comma list of study folders: compare their groups into out, train nothing
+    sets_only: int = 0  # 1: generate each ratio's set into out (with the trainer overrides of the runs to come) and stop
 
 
 def compared_methods(groups: dict[float, dict[str, dict]]) -> list[str]:
@@ -167,6 +170,20 @@ def noise_ratio_study(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=p
     return comparison(cfg.env, cfg.algo, {ratio: load_group(d) for ratio, d in zip(ratios, group_dirs)})
 
 
+def study_sets(cfg: NoiseRatioConfig, trainer_overrides: list[str], log=print) -> str:
+    """`sets_only`: each ratio's set in its group folder of `out` (`programs.sweep_sets`), one line
+    each: its file, mean return and noisy trajectories. The trainer overrides must be those of
+    the runs that will train on the sets (the env's backend and episode length make the set)."""
+    ratios, sweep_cfg = study_sweep(cfg)
+    variants = resolved_variants(cfg.env, cfg.algo, trainer_overrides, selected(sweep_cfg))
+    from experiments.programs import sweep_sets  # jax's import takes seconds: only once every option is checked
+
+    return "\n".join(
+        f"{path}: mean return {demos.returns().mean():.1f}, {int(demos.noisy.sum())} of {len(demos.noisy)} trajectories noisy"
+        for path, demos in sweep_sets(sweep_cfg, ratios, variants, log)
+    )
+
+
 def write(result: dict, out: Path) -> str:
     import matplotlib
 
@@ -213,6 +230,13 @@ def write(result: dict, out: Path) -> str:
 def main(argv: Optional[list] = None) -> int:
     def body() -> None:
         cfg, trainer_overrides = parse_options(list(sys.argv[1:] if argv is None else argv), NoiseRatioConfig())
+        if cfg.sets_only not in (0, 1):
+            raise config_lib.ConfigError(f"sets_only must be 0 or 1, got {cfg.sets_only}")
+        if cfg.sets_only:
+            if cfg.from_dirs:
+                raise config_lib.ConfigError("sets_only generates a study's sets and from_dirs compares finished runs: give one")
+            print(study_sets(cfg, trainer_overrides))
+            return
         study = collected_comparison if cfg.from_dirs else noise_ratio_study
         print(write(study(cfg, trainer_overrides), Path(cfg.out)))
 

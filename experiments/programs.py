@@ -38,6 +38,11 @@ from lfnd_jax.weighting import WeightSpec, method_form, weight_spec
 ITERATION_STATS = ("train_episode_return", "demo_weight_mean", "demo_weight_pos_frac", "demo_auroc")
 
 
+def set_path(group_dir: Path, noise_ratio: float, demo_seed: int) -> Path:
+    """Where a group's regenerated set is kept (its record beside it, `.json`)."""
+    return group_dir / f"demos_nr{noise_ratio:g}_seed{demo_seed}.npz"
+
+
 def demo_set(
     cfg: SweepConfig, noise_ratio: Optional[float], env, backend: str, group_dir: Path, episode_length: int, log=print, wait: bool = True
 ) -> Optional[Demonstrations]:
@@ -52,7 +57,7 @@ def demo_set(
     `wait` False, None instead of waiting while another process holds the lock."""
     if noise_ratio is None:
         return load_demos(cfg.env, env.observation_size, env.action_size, episode_length)
-    path = group_dir / f"demos_nr{noise_ratio:g}_seed{cfg.demo_seed}.npz"
+    path = set_path(group_dir, noise_ratio, cfg.demo_seed)
     lock_path = path.with_suffix(".lock")
     with open(lock_path, "a") as lock:
         try:
@@ -495,6 +500,28 @@ class Group(NamedTuple):
     noise_ratio: Optional[float]
 
 
+def sweep_group_dirs(cfg: SweepConfig, noise_ratios: Sequence[Optional[float]]) -> list[Group]:
+    """The group of each noise ratio (None: the shipped set), `cfg.out/<env>_<algo>[_nr<ratio>]/`, made."""
+    groups = []
+    for ratio in noise_ratios:
+        name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
+        group_dir = Path(cfg.out) / name
+        group_dir.mkdir(parents=True, exist_ok=True)
+        groups.append(Group(name, group_dir, ratio))
+    return groups
+
+
+def sweep_sets(cfg: SweepConfig, noise_ratios: Sequence[float], variants: dict[str, Variant], log=print) -> list[tuple[Path, Demonstrations]]:
+    """The set of each noise ratio's group that `sweep_groups` would train on (generated, with
+    its record, where missing), and its file, training nothing: made on one machine (a CPU) for
+    another to train on, whose time then goes to training rather than to the rollouts' compiles."""
+    _, train_cfg, sched = next(iter(variants.values()))
+    env = make_env(cfg.env, train_cfg.env.backend)
+    groups = sweep_group_dirs(cfg, noise_ratios)
+    sets = demo_sets(cfg, groups, env, train_cfg.env.backend, sched.episode_length, log)
+    return [(set_path(g.dir, g.noise_ratio, cfg.demo_seed), sets[g.name]) for g in groups]
+
+
 def sweep_groups(
     cfg: SweepConfig, noise_ratios: Sequence[Optional[float]], variants: dict[str, Variant], log=print, started: Optional[float] = None
 ) -> list[Path]:
@@ -513,12 +540,7 @@ def sweep_groups(
     deadline = None if cfg.deadline_s is None else (time.time() if started is None else started) + cfg.deadline_s
     _, first_cfg, first_sched = next(iter(variants.values()))
     env = make_env(cfg.env, first_cfg.env.backend)
-    groups = []
-    for ratio in noise_ratios:
-        name = f"{cfg.env}_{cfg.algo}" + ("" if ratio is None else f"_nr{ratio:g}")
-        group_dir = Path(cfg.out) / name
-        group_dir.mkdir(parents=True, exist_ok=True)
-        groups.append(Group(name, group_dir, ratio))
+    groups = sweep_group_dirs(cfg, noise_ratios)
     buckets: dict[str, list[tuple[str, Group]]] = {}  # program key -> (variant, group) pairs to train
     earlier: list[dict] = []  # the results already there (earlier_evaluations)
     for name, (_, train_cfg, sched) in variants.items():

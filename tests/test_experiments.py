@@ -121,6 +121,8 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.noise_ratio", ["--", "algo=sac"], "unknown algo 'sac'; valid: ppo, trpo"),
         ("experiments.noise_ratio", ["from_dirs=/nonexistent"], "from_dirs: /nonexistent is not a folder"),
         ("experiments.noise_ratio", ["from_dirs=/", "--", "size=tiny"], "from_dirs compares finished runs; the trainer overrides size=tiny would change nothing: drop them"),
+        ("experiments.noise_ratio", ["sets_only=2"], "sets_only must be 0 or 1, got 2"),
+        ("experiments.noise_ratio", ["sets_only=1", "from_dirs=/"], "sets_only generates a study's sets and from_dirs compares finished runs: give one"),
         ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, group_by, out (trainer overrides go after --)"),
         ("experiments.noise_identification", ["groups=1"], "groups must be >= 2, got 1"),
         ("experiments.noise_identification", ["group_by=episode"], "group_by must be one of instance, trajectory, got 'episode'"),
@@ -680,6 +682,31 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     assert noise_ratio_main([a for a in args if not a.startswith("variants=")] + ["variants=rl"] + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 2
     assert json.loads((tmp_path / "cartpole_ppo_noise_ratio.json").read_text())["improvement"] == result["improvement"]
+
+
+def test_noise_ratio_sets_only_writes_the_sets_that_a_later_run_trains_on(tmp_path, capsys):
+    """`sets_only=1`: each ratio's set and its record in the ratio's group folder, and nothing
+    trained; a study run after it on those folders (another machine's, in practice) loads the
+    sets instead of generating them, and trains on them (its result names the record's digest)."""
+    args = ["env=cartpole", "algo=ppo", "ratios=0.2,0.8", "variants=il", "seeds=1", f"out={tmp_path}", POLICIES]
+    trainer = ["--", "size=tiny", "num_timesteps=2560", "size.num_evals=2", "size.episode_length=200"]
+    assert noise_ratio_main(args + ["sets_only=1"] + trainer) == 0
+    out = capsys.readouterr().out
+    files = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert files == [f"cartpole_ppo_nr{r}/demos_nr{r}_seed0.{ext}" for r in ("0.2", "0.8") for ext in ("json", "npz")], files
+    for ratio, noisy in (("0.2", 2), ("0.8", 8)):  # round(ratio * 10) of the 10 trajectories
+        path = tmp_path / f"cartpole_ppo_nr{ratio}" / f"demos_nr{ratio}_seed0.npz"
+        demos = load_demos(path)
+        assert f"{path}: mean return {demos.returns().mean():.1f}, {noisy} of {len(demos.noisy)} trajectories noisy" in out, out
+        assert json.loads(path.with_suffix(".json").read_text())["digest"] == digest(demos)
+    assert out.count("generated in") == 2
+    assert noise_ratio_main(args + trainer) == 0
+    out = capsys.readouterr().out
+    assert "generated in" not in out, out
+    for ratio in ("0.2", "0.8"):
+        group = tmp_path / f"cartpole_ppo_nr{ratio}"
+        record = json.loads((group / f"demos_nr{ratio}_seed0.json").read_text())
+        assert json.loads((group / "il.json").read_text())["demo_digest"] == record["digest"]
 
 
 def test_noise_ratio_table_marks_ratios_with_a_stopped_run(tmp_path):
