@@ -40,6 +40,12 @@ def load_result(path: Path) -> dict:
 VARIANT_RANK = {name: i for i, name in enumerate(dict.fromkeys(name for study in STUDIES.values() for name in study))}
 
 
+def variant_order(variants) -> list[str]:
+    """`variants` (names) in `VARIANT_RANK`'s order, unknown names after it, sorted (not the
+    files' times, which a copy or a checkout changes)."""
+    return sorted(variants, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))
+
+
 def result_files(group_dir: Path) -> list[Path]:
     """A group folder's variant files: its `*.json` but the records of its regenerated demo sets
     (`demos_*.json`, written by `experiments.programs.demo_set`)."""
@@ -47,10 +53,9 @@ def result_files(group_dir: Path) -> list[Path]:
 
 
 def load_group(group_dir: Path) -> dict[str, dict]:
-    """The variant files of one group, by variant name, in `VARIANT_RANK`'s order (not the files'
-    times, which a copy or a checkout changes)."""
+    """The variant files of one group, by variant name, in `variant_order`."""
     results = {r["variant"]: r for r in map(load_result, result_files(group_dir))}
-    return {v: results[v] for v in sorted(results, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))}
+    return {v: results[v] for v in variant_order(results)}
 
 
 class DuplicateResult(ValueError):
@@ -59,7 +64,7 @@ class DuplicateResult(ValueError):
 
 def merged_group(group_dirs: list[Path]) -> dict[str, tuple[Path, dict]]:
     """Variant -> (its file, its result) over the group folders that together hold one group (a
-    table cell or a noise ratio run in pieces), in `VARIANT_RANK`'s order; `DuplicateResult`
+    table cell or a noise ratio run in pieces), in `variant_order`; `DuplicateResult`
     naming both files of a variant found twice (which of the two counts would be a guess)."""
     found: dict[str, tuple[Path, dict]] = {}
     for group_dir in group_dirs:
@@ -69,7 +74,7 @@ def merged_group(group_dirs: list[Path]) -> dict[str, tuple[Path, dict]]:
             if variant in found:
                 raise DuplicateResult(f"{variant} is in both {found[variant][0]} and {path}")
             found[variant] = (path, result)
-    return {v: found[v] for v in sorted(found, key=lambda v: (VARIANT_RANK.get(v, len(VARIANT_RANK)), v))}
+    return {v: found[v] for v in variant_order(found)}
 
 
 def statistics(result: dict) -> dict[str, np.ndarray]:

@@ -31,7 +31,7 @@ MANIFEST = "tables.json"
 
 
 def load_cells(results_dir: Path) -> tuple[dict[str, dict[str, dict]], dict[str, dict[str, Path]]]:
-    """(cell -> variant -> result, in `VARIANT_RANK`'s order; cell -> variant -> its file) from
+    """(cell -> variant -> result, in `report.variant_order`; cell -> variant -> its file) from
     `results_dir/tables.json`; `ValueError` naming the file or folder that is wrong."""
     manifest = results_dir / MANIFEST
     try:
