@@ -22,6 +22,7 @@ from experiments.options import STUDIES, SweepConfig, resolved, resolved_variant
 from experiments import partial
 from experiments.programs import Group, compile_all, demo_set, demo_sets, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report, result_files
+from experiments.stage import read_folders, stage
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
 from experiments.tables import main as tables_main, render as render_tables
@@ -123,6 +124,10 @@ SWEEP_OPTIONS = "study, variants, env, algo, seeds, out, noise_ratio, demo_seed,
         ("experiments.noise_ratio", ["from_dirs=/", "--", "size=tiny"], "from_dirs compares finished runs; the trainer overrides size=tiny would change nothing: drop them"),
         ("experiments.noise_ratio", ["sets_only=2"], "sets_only must be 0 or 1, got 2"),
         ("experiments.noise_ratio", ["sets_only=1", "from_dirs=/"], "sets_only generates a study's sets and from_dirs compares finished runs: give one"),
+        ("experiments.stage", [], "cells=ENV:ALGO[,ENV:ALGO...] is required, e.g. cells=walker2d:trpo"),
+        ("experiments.stage", ["cells=walker2d:a2c"], "cells: 'walker2d:a2c' is not ENV:ALGO with ALGO ppo or trpo"),
+        ("experiments.stage", ["cells=walker2d:trpo", "folders=2"], "folders must be 0 or 1, got 2"),
+        ("experiments.stage", ["cells=walker2d:trpo", "--", "size=tiny"], "experiments.stage takes no trainer overrides (nothing after --)"),
         ("experiments.noise_identification", ["groupz=3"], "unknown option 'groupz=3'; valid: env, algo, seeds, groups, group_by, out (trainer overrides go after --)"),
         ("experiments.noise_identification", ["groups=1"], "groups must be >= 2, got 1"),
         ("experiments.noise_identification", ["group_by=episode"], "group_by must be one of instance, trajectory, got 'episode'"),
@@ -682,6 +687,50 @@ def test_noise_ratio_study_at_toy_size(tmp_path, capsys):
     assert noise_ratio_main([a for a in args if not a.startswith("variants=")] + ["variants=rl"] + trainer) == 0
     assert capsys.readouterr().out.count("done before, skipped") == 2
     assert json.loads((tmp_path / "cartpole_ppo_noise_ratio.json").read_text())["improvement"] == result["improvement"]
+
+
+def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_there(tmp_path):
+    """`experiments.stage` copies every committed noise-ratio folder's groups of the env and
+    algo (results, records, sets; not `.partial`, figures or other envs' groups), the earlier
+    folder's file first, the table cell's `rl.json` into each group lacking one (not over a
+    group's own), keeps a file already in OUT (telling when it differs), and names the folders it
+    reads."""
+    results, out = tmp_path / "results", tmp_path / "out"
+
+    def put(path: str, text: str) -> None:
+        (results / path).parent.mkdir(parents=True, exist_ok=True)
+        (results / path).write_text(text)
+
+    put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/lfnd.json", "lfnd a")
+    put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/rl.json", "own rl")
+    put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/.partial/x/state", "kept back")
+    put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0.png", "figure")
+    put("noise_ratio_walker2d_trpo_b/walker2d_trpo_nr0/lfnd.json", "lfnd b")
+    put("noise_ratio_walker2d_trpo_b/walker2d_trpo_nr0.3/demos_nr0.3_seed0.json", "record")
+    put("noise_ratio_walker2d_trpo_b/walker2d_trpo_nr0.3/demos_nr0.3_seed0.npz", "set")
+    put("noise_ratio_walker2d_trpo_b/walker2d_trpo_nr0.3/demos_nr0.3_seed0.lock", "")
+    put("noise_ratio_hopper_trpo_a/hopper_trpo_nr0/lfnd.json", "other env")
+    put("table_walker2d_trpo_x/walker2d_trpo/rl.json", "table rl")
+    put("tables.json", json.dumps({"walker2d_trpo": ["table_walker2d_trpo_x/walker2d_trpo"]}))
+    (out / "noise_ratio" / "walker2d_trpo_nr0.3").mkdir(parents=True)
+    (out / "noise_ratio" / "walker2d_trpo_nr0.3" / "il.json").write_text("written on the machine")
+    told = []
+    staged = stage(out, [("walker2d", "trpo")], results, told.append)
+    nr = out / "noise_ratio"
+    assert staged == [nr / "walker2d_trpo_nr0", nr / "walker2d_trpo_nr0.3"]
+    assert sorted(p.name for p in (nr / "walker2d_trpo_nr0").iterdir()) == ["lfnd.json", "rl.json"]
+    assert (nr / "walker2d_trpo_nr0" / "lfnd.json").read_text() == "lfnd a"
+    assert (nr / "walker2d_trpo_nr0" / "rl.json").read_text() == "own rl"
+    group = nr / "walker2d_trpo_nr0.3"
+    assert sorted(p.name for p in group.iterdir()) == ["demos_nr0.3_seed0.json", "demos_nr0.3_seed0.npz", "il.json", "rl.json"]
+    assert (group / "rl.json").read_text() == "table rl" and (group / "il.json").read_text() == "written on the machine"
+    kept = [line for line in told if line.startswith("kept")]
+    assert kept == [f"kept {nr / 'walker2d_trpo_nr0' / 'lfnd.json'} (differs from {results / 'noise_ratio_walker2d_trpo_b' / 'walker2d_trpo_nr0' / 'lfnd.json'})"]
+    told.clear()
+    assert stage(out, [("walker2d", "trpo")], results, told.append) == staged and len(told) == 3  # a rerun: the same one kept line and two listings
+    assert read_folders(results, [("walker2d", "trpo")]) == [
+        results / "noise_ratio_walker2d_trpo_a", results / "noise_ratio_walker2d_trpo_b", results / "table_walker2d_trpo_x", results / "tables.json"
+    ]
 
 
 def test_noise_ratio_sets_only_writes_the_sets_that_a_later_run_trains_on(tmp_path, capsys):
