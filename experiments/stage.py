@@ -5,8 +5,8 @@ device command's `experiments/table_cells.sh ... DIR noise_ratio/...` trains onl
 missing and its comparison reads every method's runs: for each ENV:ALGO of `cells`, every ratio
 group (`<env>_<algo>_nr<r>/`) of every committed `results/noise_ratio_<env>_<algo>_*/` folder,
 in name order (its results, set records and the sets present: those committed and those made
-elsewhere and carried), and the table cell's `rl.json` (the folder `results/tables.json` lists
-for that cell; TRPO's run does not depend on the demos) in each group that lacks one. A file
+elsewhere and carried), and the table cell's `rl.json` (from the folders `results/tables.json` lists
+for that cell; the base RL run does not depend on the demos) in each group that lacks one. A file
 already in DIR is kept (so a rerun on a warm machine keeps what its programs wrote); one that
 differs from a committed file of the same name is told.
 
@@ -85,8 +85,9 @@ def copy_new(source: Path, target: Path, log=print) -> None:
 
 def stage(out: Path, pairs: list[tuple[str, str]], results: Path = RESULTS, log=print) -> list[Path]:
     """Fill `out/noise_ratio/` for `pairs` (the module's docstring); the staged group folders."""
-    staged = set()
+    staged = []
     for env, algo in pairs:
+        targets = []
         for folder in study_folders(results, env, algo):
             for group in sorted(g for g in folder.glob(f"{env}_{algo}_nr*") if g.is_dir()):
                 target = out / "noise_ratio" / group.name
@@ -94,15 +95,16 @@ def stage(out: Path, pairs: list[tuple[str, str]], results: Path = RESULTS, log=
                 for pattern in STAGED:
                     for source in sorted(group.glob(pattern)):
                         copy_new(source, target / source.name, log)
-                staged.add(target)
+                targets.append(target)
         rl = table_rl(results, env, algo)
-        for target in sorted(t for t in staged if t.name.startswith(f"{env}_{algo}_nr")):
-            if not (target / "rl.json").exists():  # a group's own TRPO run, if it has one, stays
+        for target in dict.fromkeys(targets):
+            if not (target / "rl.json").exists():  # a group's own base-RL run, if it has one, stays
                 shutil.copy2(rl, target / "rl.json")
-    for target in sorted(staged):
-        files = sorted(p.name for p in target.iterdir())
-        log(f"{target}: {', '.join(files)}")
-    return sorted(staged)
+        staged += targets
+    staged = sorted(set(staged))
+    for target in staged:
+        log(f"{target}: {', '.join(sorted(p.name for p in target.iterdir()))}")
+    return staged
 
 
 def main(argv: Optional[list] = None) -> int:
