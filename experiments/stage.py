@@ -8,7 +8,8 @@ in name order (its results, set records and the sets present: those committed an
 elsewhere and carried), and the table cell's `rl.json` (from the folders `results/tables.json` lists
 for that cell; the base RL run does not depend on the demos) in each group that lacks one. A file
 already in DIR is kept (so a rerun on a warm machine keeps what its programs wrote); one that
-differs from a committed file of the same name is told.
+differs from a committed file of the same name is told, and so is a set record staged without
+its set (a method trained there would regenerate it, and on a GPU not bit for bit).
 
 `folders=1` copies nothing: it prints what staging reads under `experiments/results/` (the
 folders and `tables.json`), one per line, for leaving the rest out of a device command's tree
@@ -104,6 +105,10 @@ def stage(out: Path, pairs: list[tuple[str, str]], results: Path = RESULTS, log=
     staged = sorted(set(staged))
     for target in staged:
         log(f"{target}: {', '.join(sorted(p.name for p in target.iterdir()))}")
+        for record in sorted(target.glob("demos_*.json")):
+            if not record.with_suffix(".npz").exists():
+                log(f"warning: {target.name}: {record.name} without its set: a method trained there regenerates it, "
+                    "and a set regenerated on a GPU can differ from the record (‡ in the comparison); carry the set")
     return staged
 
 

@@ -693,8 +693,8 @@ def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_
     """`experiments.stage` copies every committed noise-ratio folder's groups of the env and
     algo (results, records, sets; not `.partial`, figures or other envs' groups), the earlier
     folder's file first, the table cell's `rl.json` into each group lacking one (not over a
-    group's own), keeps a file already in OUT (telling when it differs), and names the folders it
-    reads."""
+    group's own), keeps a file already in OUT (telling when it differs), warns of a set record
+    staged without its set, and names the folders it reads."""
     results, out = tmp_path / "results", tmp_path / "out"
 
     def put(path: str, text: str) -> None:
@@ -703,6 +703,7 @@ def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_
 
     put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/lfnd.json", "lfnd a")
     put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/rl.json", "own rl")
+    put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/demos_nr0_seed0.json", "a record whose set is not here")
     put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0/.partial/x/state", "kept back")
     put("noise_ratio_walker2d_trpo_a/walker2d_trpo_nr0.png", "figure")
     put("noise_ratio_walker2d_trpo_b/walker2d_trpo_nr0/lfnd.json", "lfnd b")
@@ -718,7 +719,7 @@ def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_
     staged = stage(out, [("walker2d", "trpo")], results, told.append)
     nr = out / "noise_ratio"
     assert staged == [nr / "walker2d_trpo_nr0", nr / "walker2d_trpo_nr0.3"]
-    assert sorted(p.name for p in (nr / "walker2d_trpo_nr0").iterdir()) == ["lfnd.json", "rl.json"]
+    assert sorted(p.name for p in (nr / "walker2d_trpo_nr0").iterdir()) == ["demos_nr0_seed0.json", "lfnd.json", "rl.json"]
     assert (nr / "walker2d_trpo_nr0" / "lfnd.json").read_text() == "lfnd a"
     assert (nr / "walker2d_trpo_nr0" / "rl.json").read_text() == "own rl"
     group = nr / "walker2d_trpo_nr0.3"
@@ -726,8 +727,10 @@ def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_
     assert (group / "rl.json").read_text() == "table rl" and (group / "il.json").read_text() == "written on the machine"
     kept = [line for line in told if line.startswith("kept")]
     assert kept == [f"kept {nr / 'walker2d_trpo_nr0' / 'lfnd.json'} (differs from {results / 'noise_ratio_walker2d_trpo_b' / 'walker2d_trpo_nr0' / 'lfnd.json'})"]
+    assert [line.split(":")[:2] for line in told if line.startswith("warning")] == [["warning", " walker2d_trpo_nr0"]]
+    before = list(told)
     told.clear()
-    assert stage(out, [("walker2d", "trpo")], results, told.append) == staged and len(told) == 3  # a rerun: the same one kept line and two listings
+    assert stage(out, [("walker2d", "trpo")], results, told.append) == staged and told == before  # a rerun changes nothing
     assert read_folders(results, [("walker2d", "trpo")]) == [
         results / "noise_ratio_walker2d_trpo_a", results / "noise_ratio_walker2d_trpo_b", results / "table_walker2d_trpo_x", results / "tables.json"
     ]
