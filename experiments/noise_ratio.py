@@ -230,8 +230,6 @@ def write(result: dict, out: Path) -> str:
 def main(argv: Optional[list] = None) -> int:
     def body() -> None:
         cfg, trainer_overrides = parse_options(list(sys.argv[1:] if argv is None else argv), NoiseRatioConfig())
-        if cfg.sets_only not in (0, 1):
-            raise config_lib.ConfigError(f"sets_only must be 0 or 1, got {cfg.sets_only}")
         if cfg.sets_only:
             if cfg.from_dirs:
                 raise config_lib.ConfigError("sets_only generates a study's sets and from_dirs compares finished runs: give one")

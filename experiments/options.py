@@ -63,6 +63,9 @@ class Variant(NamedTuple):
     sched: config_lib.Schedule
 
 
+SWITCHES = ("evaluate_stopped", "sets_only", "folders")  # the CLIs' 0/1 options, checked by parse_options
+
+
 def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
     """Fill the dataclass `cfg` from key=value options; everything after `--` is the trainer's."""
     own, trainer = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
@@ -84,8 +87,9 @@ def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
         raise config_lib.ConfigError(f"deadline_s must be > 0 seconds (or none), got {cfg.deadline_s:g}")
     if getattr(cfg, "train_while_compiling", None) not in (None, 0, 1):
         raise config_lib.ConfigError(f"train_while_compiling must be 0, 1 or none, got {cfg.train_while_compiling}")
-    if getattr(cfg, "evaluate_stopped", 1) not in (0, 1):
-        raise config_lib.ConfigError(f"evaluate_stopped must be 0 or 1, got {cfg.evaluate_stopped}")
+    for switch in SWITCHES:
+        if getattr(cfg, switch, 0) not in (0, 1):
+            raise config_lib.ConfigError(f"{switch} must be 0 or 1, got {getattr(cfg, switch)}")
     if getattr(cfg, "eval_reserve_s", 0.0) < 0:
         raise config_lib.ConfigError(f"eval_reserve_s must be >= 0 seconds, got {cfg.eval_reserve_s:g}")
     return cfg, trainer

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Optional
 
 from experiments.options import parse_options, run_cli
+from experiments.tables import MANIFEST
 from lfnd_jax import config as config_lib
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -47,8 +48,8 @@ def parsed_cells(cells: Optional[str]) -> list[tuple[str, str]]:
     pairs = []
     for cell in cells.split(","):
         env, sep, algo = cell.partition(":")
-        if not sep or not env or algo not in ("ppo", "trpo"):
-            raise config_lib.ConfigError(f"cells: '{cell}' is not ENV:ALGO with ALGO ppo or trpo")
+        if not sep or not env or algo not in config_lib.ALGO_NAMES:
+            raise config_lib.ConfigError(f"cells: '{cell}' is not ENV:ALGO with ALGO {' or '.join(config_lib.ALGO_NAMES)}")
         pairs.append((env, algo))
     return pairs
 
@@ -60,7 +61,7 @@ def study_folders(results: Path, env: str, algo: str) -> list[Path]:
 
 def table_rl(results: Path, env: str, algo: str) -> Path:
     """The table cell's `rl.json`, from the folders `results/tables.json` lists for the cell."""
-    manifest = results / "tables.json"
+    manifest = results / MANIFEST
     folders = json.loads(manifest.read_text()).get(f"{env}_{algo}", [])
     for folder in folders:
         if (results / folder / "rl.json").is_file():
@@ -73,7 +74,7 @@ def read_folders(results: Path, pairs: list[tuple[str, str]]) -> list[Path]:
     folders = []
     for env, algo in pairs:
         folders += study_folders(results, env, algo) + [table_rl(results, env, algo).parent.parent]
-    return list(dict.fromkeys(folders + [results / "tables.json"]))
+    return list(dict.fromkeys(folders + [results / MANIFEST]))
 
 
 def copy_new(source: Path, target: Path, log=print) -> None:
@@ -117,8 +118,6 @@ def main(argv: Optional[list] = None) -> int:
         cfg, rest = parse_options(list(sys.argv[1:] if argv is None else argv), StageConfig())
         if rest:
             raise config_lib.ConfigError("experiments.stage takes no trainer overrides (nothing after --)")
-        if cfg.folders not in (0, 1):
-            raise config_lib.ConfigError(f"folders must be 0 or 1, got {cfg.folders}")
         pairs = parsed_cells(cfg.cells)
         if cfg.folders:
             print("\n".join(str(f.relative_to(RESULTS)) for f in read_folders(RESULTS, pairs)))
