@@ -22,6 +22,7 @@ from experiments.options import STUDIES, SweepConfig, resolved, resolved_variant
 from experiments import partial
 from experiments.programs import Group, compile_all, demo_set, demo_sets, earlier_evaluations, eval_reserve, mean_per_eval, program, program_budget, rollouts_last, run_program
 from experiments.report import main as report_main, report, result_files
+from experiments.slim_wheels import main as slim_wheels_main
 from experiments.stage import read_folders, stage
 from experiments.summarize import main as summarize
 from experiments.sweep import main as sweep_main
@@ -734,6 +735,55 @@ def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_
     assert read_folders(results, [("walker2d", "trpo")]) == [
         results / "noise_ratio_walker2d_trpo_a", results / "noise_ratio_walker2d_trpo_b", results / "table_walker2d_trpo_x", results / "tables.json"
     ]
+
+
+def test_slim_wheels_drops_what_training_never_imports_and_keeps_the_rest_byte_for_byte(tmp_path, capsys):
+    """`experiments.slim_wheels` rewrites mujoco's and mujoco-mjx's wheels without `experimental/`
+    and `mjx/test_data/` (members and `RECORD` lines), keeps every other member's bytes and mode
+    (a native module stays executable), leaves other wheels alone, changes nothing on a second
+    run, and names a folder that is missing or holds no mujoco wheel in one line, exit code 2."""
+    import zipfile
+
+    def wheel(name: str, files: dict[str, bytes]) -> Path:
+        dist_info = name.split("-")[0] + "-3.17.0.dist-info/RECORD"
+        record = "".join(f"{f},sha256=x,{len(b)}\n" for f, b in files.items()) + f"{dist_info},,\n"
+        with zipfile.ZipFile(tmp_path / name, "w") as z:
+            for f, b in {**files, dist_info: record.encode()}.items():
+                info = zipfile.ZipInfo(f)
+                info.external_attr = (0o755 if f.endswith(".so") else 0o644) << 16
+                z.writestr(info, b, zipfile.ZIP_DEFLATED)
+        return tmp_path / name
+
+    mujoco = wheel("mujoco-3.17.0-cp312-cp312-linux_x86_64.whl",
+                   {"mujoco/__init__.py": b"core", "mujoco/libmujoco.so": b"lib", "mujoco/experimental/studio/web/app.js": b"viewer" * 99})
+    mjx = wheel("mujoco_mjx-3.17.0-py3-none-any.whl", {"mujoco/mjx/__init__.py": b"mjx", "mujoco/mjx/test_data/humanoid.xml": b"<mujoco/>"})
+    brax = wheel("brax-0.14.2-py3-none-any.whl", {"brax/__init__.py": b"brax", "brax/experimental/x.py": b"kept"})
+    brax_bytes = brax.read_bytes()
+    assert slim_wheels_main([f"dir={tmp_path}"]) == 0
+    told = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in told] == [mujoco.name, mjx.name]
+    assert told[0].endswith("(1 files under mujoco/experimental/ dropped)") and told[1].endswith("(1 files under mujoco/mjx/test_data/ dropped)")
+    with zipfile.ZipFile(mujoco) as z:
+        assert z.namelist() == ["mujoco/__init__.py", "mujoco/libmujoco.so", "mujoco-3.17.0.dist-info/RECORD"]
+        assert z.read("mujoco/libmujoco.so") == b"lib" and z.getinfo("mujoco/libmujoco.so").external_attr >> 16 == 0o755
+        assert z.read("mujoco-3.17.0.dist-info/RECORD").decode().splitlines() == [
+            "mujoco/__init__.py,sha256=x,4", "mujoco/libmujoco.so,sha256=x,3", "mujoco-3.17.0.dist-info/RECORD,,"
+        ]
+    with zipfile.ZipFile(mjx) as z:
+        assert z.namelist() == ["mujoco/mjx/__init__.py", "mujoco_mjx-3.17.0.dist-info/RECORD"]
+    assert brax.read_bytes() == brax_bytes
+    slimmed = {w: w.read_bytes() for w in (mujoco, mjx)}
+    assert slim_wheels_main([f"dir={tmp_path}"]) == 0  # a second run: nothing to drop, nothing rewritten
+    assert all(line.endswith("nothing to drop") for line in capsys.readouterr().out.splitlines())
+    assert all(w.read_bytes() == b for w, b in slimmed.items())
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for args, message in [
+        ([f"dir={tmp_path / 'missing'}"], f"dir=FOLDER of wheels is required ({tmp_path / 'missing'} is not a folder), e.g. dir=.whl"),
+        ([f"dir={empty}"], f"dir: {empty} holds no mujoco-*.whl (fetch the wheels with ../shared/tools/gpu-wheels.sh)"),
+    ]:
+        assert slim_wheels_main(args) == 2
+        assert capsys.readouterr().err == f"error: {message}\n"
 
 
 def test_noise_ratio_sets_only_writes_the_sets_that_a_later_run_trains_on(tmp_path, capsys):
