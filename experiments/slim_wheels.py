@@ -50,17 +50,18 @@ def slim_wheel(wheel: Path, prefixes: tuple[str, ...]) -> int:
 
 
 def slim_wheels(folder: Path, log=print) -> None:
-    """`slim_wheel` on each wheel of `folder` that `DROPPED` names, one line each."""
-    for dist, prefixes in DROPPED.items():
-        wheels = sorted(folder.glob(f"{dist}-*.whl"))
-        if not wheels:
+    """`slim_wheel` on each wheel of `folder` that `DROPPED` names, one line each; a folder
+    lacking one of those distributions is refused before any wheel is rewritten."""
+    wheels = {dist: sorted(folder.glob(f"{dist}-*.whl")) for dist in DROPPED}
+    for dist, found in wheels.items():
+        if not found:
             raise config_lib.ConfigError(f"dir: {folder} holds no {dist}-*.whl (fetch the wheels with ../shared/tools/gpu-wheels.sh)")
-        for wheel in wheels:
-            before = wheel.stat().st_size
-            dropped = slim_wheel(wheel, prefixes)
-            mb = 1e6
-            log(f"{wheel.name}: {before / mb:.1f} MB -> {wheel.stat().st_size / mb:.1f} MB ({dropped} files under {', '.join(prefixes)} dropped)"
-                if dropped else f"{wheel.name}: {before / mb:.1f} MB, nothing to drop")
+    for dist, found in wheels.items():
+        for wheel in found:
+            before = wheel.stat().st_size / 1e6
+            dropped = slim_wheel(wheel, DROPPED[dist])
+            log(f"{wheel.name}: {before:.1f} MB -> {wheel.stat().st_size / 1e6:.1f} MB ({dropped} files under {', '.join(DROPPED[dist])} dropped)"
+                if dropped else f"{wheel.name}: {before:.1f} MB, nothing to drop")
 
 
 def main(argv: Optional[list] = None) -> int:

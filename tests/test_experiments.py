@@ -740,24 +740,25 @@ def test_stage_fills_a_study_folder_from_the_committed_pieces_and_keeps_what_is_
 def test_slim_wheels_drops_what_training_never_imports_and_keeps_the_rest_byte_for_byte(tmp_path, capsys):
     """`experiments.slim_wheels` rewrites mujoco's and mujoco-mjx's wheels without `experimental/`
     and `mjx/test_data/` (members and `RECORD` lines), keeps every other member's bytes and mode
-    (a native module stays executable), leaves other wheels alone, changes nothing on a second
-    run, and names a folder that is missing or holds no mujoco wheel in one line, exit code 2."""
+    (a native module stays executable), leaves other wheels alone and changes nothing on a second
+    run; a folder that is missing, or lacks one of the two wheels, is one line, exit code 2, with
+    no wheel rewritten."""
     import zipfile
 
-    def wheel(name: str, files: dict[str, bytes]) -> Path:
+    def wheel(folder: Path, name: str, files: dict[str, bytes]) -> Path:
         dist_info = name.split("-")[0] + "-3.17.0.dist-info/RECORD"
         record = "".join(f"{f},sha256=x,{len(b)}\n" for f, b in files.items()) + f"{dist_info},,\n"
-        with zipfile.ZipFile(tmp_path / name, "w") as z:
+        with zipfile.ZipFile(folder / name, "w") as z:
             for f, b in {**files, dist_info: record.encode()}.items():
                 info = zipfile.ZipInfo(f)
                 info.external_attr = (0o755 if f.endswith(".so") else 0o644) << 16
                 z.writestr(info, b, zipfile.ZIP_DEFLATED)
-        return tmp_path / name
+        return folder / name
 
-    mujoco = wheel("mujoco-3.17.0-cp312-cp312-linux_x86_64.whl",
-                   {"mujoco/__init__.py": b"core", "mujoco/libmujoco.so": b"lib", "mujoco/experimental/studio/web/app.js": b"viewer" * 99})
-    mjx = wheel("mujoco_mjx-3.17.0-py3-none-any.whl", {"mujoco/mjx/__init__.py": b"mjx", "mujoco/mjx/test_data/humanoid.xml": b"<mujoco/>"})
-    brax = wheel("brax-0.14.2-py3-none-any.whl", {"brax/__init__.py": b"brax", "brax/experimental/x.py": b"kept"})
+    mujoco_files = {"mujoco/__init__.py": b"core", "mujoco/libmujoco.so": b"lib", "mujoco/experimental/studio/web/app.js": b"viewer" * 99}
+    mujoco = wheel(tmp_path, "mujoco-3.17.0-cp312-cp312-linux_x86_64.whl", mujoco_files)
+    mjx = wheel(tmp_path, "mujoco_mjx-3.17.0-py3-none-any.whl", {"mujoco/mjx/__init__.py": b"mjx", "mujoco/mjx/test_data/humanoid.xml": b"<mujoco/>"})
+    brax = wheel(tmp_path, "brax-0.14.2-py3-none-any.whl", {"brax/__init__.py": b"brax", "brax/experimental/x.py": b"kept"})
     brax_bytes = brax.read_bytes()
     assert slim_wheels_main([f"dir={tmp_path}"]) == 0
     told = capsys.readouterr().out.splitlines()
@@ -776,14 +777,17 @@ def test_slim_wheels_drops_what_training_never_imports_and_keeps_the_rest_byte_f
     assert slim_wheels_main([f"dir={tmp_path}"]) == 0  # a second run: nothing to drop, nothing rewritten
     assert all(line.endswith("nothing to drop") for line in capsys.readouterr().out.splitlines())
     assert all(w.read_bytes() == b for w, b in slimmed.items())
-    empty = tmp_path / "empty"
-    empty.mkdir()
+    lacking = tmp_path / "lacking"
+    lacking.mkdir()
+    fat = wheel(lacking, mujoco.name, mujoco_files)
+    fat_bytes = fat.read_bytes()
     for args, message in [
         ([f"dir={tmp_path / 'missing'}"], f"dir=FOLDER of wheels is required ({tmp_path / 'missing'} is not a folder), e.g. dir=.whl"),
-        ([f"dir={empty}"], f"dir: {empty} holds no mujoco-*.whl (fetch the wheels with ../shared/tools/gpu-wheels.sh)"),
+        ([f"dir={lacking}"], f"dir: {lacking} holds no mujoco_mjx-*.whl (fetch the wheels with ../shared/tools/gpu-wheels.sh)"),
     ]:
         assert slim_wheels_main(args) == 2
         assert capsys.readouterr().err == f"error: {message}\n"
+    assert fat.read_bytes() == fat_bytes
 
 
 def test_noise_ratio_sets_only_writes_the_sets_that_a_later_run_trains_on(tmp_path, capsys):
