@@ -13,6 +13,7 @@ from __future__ import annotations
 import fcntl
 import functools
 import json
+import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
@@ -92,18 +93,20 @@ def regenerate_set(cfg: SweepConfig, noise_ratio: float, backend: str, path: Pat
     demos = make_demos(demos_cfg)[0]
     group = path.parent.name
     log(f"{group}: {path.name} generated in {time.time() - started:.1f} s")
-    device = jax.devices()[0].device_kind
+    # A set remakes bit for bit only with the same jax on the same kind of device (and on a GPU
+    # only with --xla_gpu_deterministic_ops=true): results/set_reproducibility_h200_20261224/.
+    made_with = dict(generated_on=jax.devices()[0].device_kind, jax=jax.__version__, xla_flags=os.environ.get("XLA_FLAGS", ""))
     record_path = path.with_suffix(".json")  # committed in place of the set (.gitignore)
     if record_path.exists():
         recorded = json.loads(record_path.read_text())
         if recorded["digest"] != digest(demos):
             log(
-                f"{group}: warning: {path.name} regenerated on {device} differs from the "
-                f"set in {record_path.name} (made on {recorded['generated_on']}); the variants trained now use this one "
-                "(each result's demo_digest says which)"
+                f"{group}: warning: {path.name} regenerated on {made_with['generated_on']} with jax {made_with['jax']} differs "
+                f"from the set in {record_path.name} (made on {recorded['generated_on']} with jax {recorded.get('jax', 'unrecorded')}); "
+                "the variants trained now use this one (each result's demo_digest says which)"
             )
     else:
-        write_atomic(record_path, json.dumps(dict(describe(demos, path), generated_on=device, git=git_revision())))
+        write_atomic(record_path, json.dumps(dict(describe(demos, path), **made_with, git=git_revision())))
     return demos
 
 

@@ -321,7 +321,8 @@ def test_a_regenerated_set_keeps_its_first_record_and_says_when_it_differs(tmp_p
     """A regenerated set gets a record beside it (what is committed in its place: .gitignore);
     regenerated again, where the set file is gone as in a clone of the results, it is the same on
     this device and the record stays; one that differs from the record is told, naming where the
-    recorded set was made, and the record (what the earlier results trained on) is kept."""
+    recorded set was made and with which jax, and the record (what the earlier results trained on)
+    is kept."""
     cfg = SweepConfig(env="cartpole", policies=POLICIES.split("=", 1)[1])
     env, log = make_env("cartpole"), []
     made = demo_set(cfg, 0.2, env, None, tmp_path, 200, log.append)
@@ -329,6 +330,7 @@ def test_a_regenerated_set_keeps_its_first_record_and_says_when_it_differs(tmp_p
     record = json.loads(record_path.read_text())
     assert record["digest"] == digest(made) and record["noisy"] == made.noisy.tolist() and record["noise_ratio"] == 0.2
     assert (record["file"], record["bytes"], record["generated_on"]) == (path.name, path.stat().st_size, jax.devices()[0].device_kind)
+    assert (record["jax"], record["xla_flags"]) == (jax.__version__, os.environ.get("XLA_FLAGS", ""))
     np.testing.assert_allclose(record["trajectory_returns"], made.returns(), rtol=1e-6)
 
     path.unlink()
@@ -337,11 +339,12 @@ def test_a_regenerated_set_keeps_its_first_record_and_says_when_it_differs(tmp_p
     assert digest(again) == record["digest"] and len(log) == 1 and "generated in" in log[0], log
     assert json.loads(record_path.read_text()) == record
 
-    record_path.write_text(json.dumps(dict(record, digest="0" * 64, generated_on="NVIDIA H100 80GB HBM3")))
+    record_path.write_text(json.dumps(dict(record, digest="0" * 64, generated_on="NVIDIA H100 80GB HBM3", jax="0.10.2")))
     path.unlink()
     log.clear()
     demo_set(cfg, 0.2, env, None, tmp_path, 200, log.append)
-    assert log[1].startswith(f"{tmp_path.name}: warning: demos_nr0.2_seed0.npz regenerated on ") and "(made on NVIDIA H100 80GB HBM3)" in log[1], log
+    assert log[1].startswith(f"{tmp_path.name}: warning: demos_nr0.2_seed0.npz regenerated on {record['generated_on']} with jax {jax.__version__} differs ")
+    assert "(made on NVIDIA H100 80GB HBM3 with jax 0.10.2)" in log[1], log
     assert json.loads(record_path.read_text())["digest"] == "0" * 64
 
 
