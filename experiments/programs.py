@@ -93,8 +93,9 @@ def regenerate_set(cfg: SweepConfig, noise_ratio: float, backend: str, path: Pat
     demos = make_demos(demos_cfg)[0]
     group = path.parent.name
     log(f"{group}: {path.name} generated in {time.time() - started:.1f} s")
-    # A set remakes bit for bit only with the same jax on the same kind of device (and on a GPU
-    # only with --xla_gpu_deterministic_ops=true): results/set_reproducibility_h200_20261224/.
+    # A set remade with the same jax on the same machine's CPU is bit for bit the same, one remade
+    # with another jax or on another CPU is not, and on a GPU only --xla_gpu_deterministic_ops=true
+    # made it the same (one H200): results/set_reproducibility_h200_20261224/.
     made_with = dict(generated_on=jax.devices()[0].device_kind, jax=jax.__version__, xla_flags=os.environ.get("XLA_FLAGS", ""))
     record_path = path.with_suffix(".json")  # committed in place of the set (.gitignore)
     if record_path.exists():
