@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from experiments.options import parse_options, run_cli
+from experiments.options import parse_own_options, run_cli
 from lfnd_jax import config as config_lib
 
 DROPPED = {"mujoco": ("mujoco/experimental/",), "mujoco_mjx": ("mujoco/mjx/test_data/",)}  # distribution -> member prefixes
@@ -66,9 +66,7 @@ def slim_wheels(folder: Path, log=print) -> None:
 
 def main(argv: Optional[list] = None) -> int:
     def body() -> None:
-        cfg, rest = parse_options(list(sys.argv[1:] if argv is None else argv), SlimConfig())
-        if rest:
-            raise config_lib.ConfigError("experiments.slim_wheels takes no trainer overrides (nothing after --)")
+        cfg = parse_own_options(list(sys.argv[1:] if argv is None else argv), SlimConfig(), "experiments.slim_wheels")
         if not cfg.dir or not Path(cfg.dir).is_dir():
             raise config_lib.ConfigError(f"dir=FOLDER of wheels is required{f' ({cfg.dir} is not a folder)' if cfg.dir else ''}, e.g. dir=.whl")
         slim_wheels(Path(cfg.dir))

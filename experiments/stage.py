@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from experiments.options import parse_options, run_cli
+from experiments.options import parse_own_options, run_cli
 from experiments.tables import MANIFEST
 from lfnd_jax import config as config_lib
 
@@ -115,9 +115,7 @@ def stage(out: Path, pairs: list[tuple[str, str]], results: Path = RESULTS, log=
 
 def main(argv: Optional[list] = None) -> int:
     def body() -> None:
-        cfg, rest = parse_options(list(sys.argv[1:] if argv is None else argv), StageConfig())
-        if rest:
-            raise config_lib.ConfigError("experiments.stage takes no trainer overrides (nothing after --)")
+        cfg = parse_own_options(list(sys.argv[1:] if argv is None else argv), StageConfig(), "experiments.stage")
         pairs = parsed_cells(cfg.cells)
         if cfg.folders:
             print("\n".join(str(f.relative_to(RESULTS)) for f in read_folders(RESULTS, pairs)))
