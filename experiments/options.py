@@ -95,7 +95,6 @@ def parse_options(argv: list[str], cfg: Any) -> tuple[Any, list[str]]:
     return cfg, trainer
 
 
-
 def parse_own_options(argv: list[str], cfg: Any, script: str) -> Any:
     """`parse_options` for a script that trains nothing (`script`, e.g. experiments.stage):
     trainer overrides after `--` are refused, naming it."""
@@ -103,6 +102,7 @@ def parse_own_options(argv: list[str], cfg: Any, script: str) -> Any:
     if trainer:
         raise config_lib.ConfigError(f"{script} takes no trainer overrides (nothing after --)")
     return cfg
+
 
 def parse(argv: list[str]) -> tuple[SweepConfig, list[str]]:
     """The sweep's options, then `--` and the trainer's overrides."""
